@@ -1,0 +1,46 @@
+use crate::error::{check_vector, Result};
+use crate::model::{Data, Model};
+use crate::spatial::WorldInertia;
+
+use super::forward_kinematics_impl;
+
+/// Joint-space mass matrix `M(q)` by the composite-rigid-body algorithm.
+///
+/// # Arguments
+/// * `q` - joint positions, dimension `nq`.
+///
+/// # Returns
+/// `data.mass_matrix`, `nq × nq` row-major, full symmetric.
+///
+/// # Performance
+/// Composite inertias summed at the world origin (no frame changes), then one
+/// spatial dot product per (joint, ancestor) pair. No allocation.
+pub fn mass_matrix<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> Result<&'a [f64]> {
+    check_vector("q", q, model.nq())?;
+    forward_kinematics_impl(model, data, q);
+    crba_impl(model, data);
+    Ok(&data.mass_matrix)
+}
+
+/// CRBA after forward kinematics, into `data.mass_matrix`.
+pub(crate) fn crba_impl(model: &Model, data: &mut Data) {
+    let n = model.nq();
+    for i in 0..n {
+        data.composite[i] = WorldInertia::from_body(&model.inertias[i], &data.body_poses[i]);
+    }
+    for i in (0..n).rev() {
+        if let Some(p) = model.joints[i].parent {
+            let c = data.composite[i];
+            data.composite[p].add_assign(&c);
+        }
+    }
+    data.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
+    for i in 0..n {
+        let f = data.composite[i].apply(&data.subspaces[i]);
+        for &j in &model.supports[i] {
+            let m = data.subspaces[j].dot(&f);
+            data.mass_matrix[i * n + j] = m;
+            data.mass_matrix[j * n + i] = m;
+        }
+    }
+}

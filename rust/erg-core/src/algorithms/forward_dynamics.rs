@@ -1,0 +1,43 @@
+use crate::error::{check_vector, Result};
+use crate::model::{Data, Model};
+
+use super::{cholesky_factor, cholesky_solve, crba_impl, forward_kinematics_impl, rnea_impl};
+
+/// Forward dynamics `q̈ = M(q)⁻¹ (τ − C(q, q̇) q̇ − g(q))`.
+///
+/// CRBA plus a Cholesky solve: for a 7-joint arm this beats ABA (measured in
+/// `benches/`), and the factor is what the rollout reuses.
+///
+/// # Arguments
+/// * `q`, `dq`, `tau` - positions, velocities, joint torques, dimension `nq` each.
+///
+/// # Returns
+/// `data.ddq`, dimension `nq`.
+pub fn forward_dynamics<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &[f64],
+    dq: &[f64],
+    tau: &[f64],
+) -> Result<&'a [f64]> {
+    let n = model.nq();
+    check_vector("q", q, n)?;
+    check_vector("dq", dq, n)?;
+    check_vector("tau", tau, n)?;
+    forward_kinematics_impl(model, data, q);
+    rnea_impl(model, data, dq, None);
+    for i in 0..n {
+        data.ddq[i] = tau[i] - data.tau[i];
+    }
+    solve_ddq_impl(model, data)?;
+    Ok(&data.ddq)
+}
+
+/// Mass matrix at the current kinematics, then `data.ddq ← M⁻¹ data.ddq`.
+pub(crate) fn solve_ddq_impl(model: &Model, data: &mut Data) -> Result<()> {
+    let n = model.nq();
+    crba_impl(model, data);
+    cholesky_factor(&data.mass_matrix, &mut data.cholesky, n)?;
+    cholesky_solve(&data.cholesky, &mut data.ddq, n);
+    Ok(())
+}

@@ -1,0 +1,19 @@
+//! `erg-core`: the numerical core of the trajectory-based Explicit Reference Governor.
+//!
+//! Pure Rust, no Python: a robot [`Model`](model::Model) built from URDF, a
+//! [`Data`](model::Data) workspace that every algorithm writes into (Pinocchio's
+//! model/data split), rigid-body kinematics and dynamics, collision geometry and the
+//! distance-to-constraint evaluation, and the dynamic-safety-margin rollout.
+//!
+//! Conventions: SI units, radians, world frame z up, gravity `(0, 0, -9.81)`.
+//! Spatial vectors are `[linear; angular]`. Every vector of joint quantities has
+//! dimension `nq` (one coordinate per actuated joint, continuous joints included).
+#![warn(missing_docs)]
+
+pub mod algorithms;
+pub mod error;
+pub mod model;
+pub mod spatial;
+
+pub use error::{ErgError, Result};
+pub use model::{Data, Model};
