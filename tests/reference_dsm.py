@@ -44,8 +44,9 @@ Conventions verified numerically in ``test_reference_dsm.py``
 - ``coal.distance`` with ``DistanceRequest.enable_signed_distance = True`` returns the signed
   distance (negative = penetration depth).
 - coal 3.0.3 bug: its analytic sphere–cylinder signed distance is wrong (too deep) when the
-  sphere centre penetrates through a flat cap; ``ReferenceDSM.signed_distance`` recomputes
-  penetrating sphere–cylinder pairs with GJK/EPA (see ``_fix_sphere_cylinder_penetration``).
+  sphere centre is inside the cylinder nearer a flat cap than the side;
+  ``ReferenceDSM.signed_distance`` replaces that case by its closed form
+  (``_fix_sphere_cylinder_penetration``).
 
 Self-collision pairs
 --------------------
@@ -258,22 +259,25 @@ def obstacle_to_coal(ob):
     raise ValueError(f"unknown obstacle kind {kind!r}")
 
 
-def _fix_sphere_cylinder_penetration(shape1, tf1, shape2, tf2, d, req, res):
-    """coal 3.0.3's analytic sphere–cylinder signed distance is wrong when the sphere centre
-    penetrates through a flat cap: it returns the depth of the exit through the curved side,
-    −(R + r − ρ), instead of the minimal one. Recompute such cases with GJK/EPA, using an
-    Ellipsoid(r, r, r) — the same point set, routed to the generic algorithm."""
+def _fix_sphere_cylinder_penetration(shape1, tf1, shape2, tf2, d):
+    """coal 3.0.3's analytic sphere–cylinder signed distance is wrong when the sphere CENTRE is
+    inside the cylinder and nearer a flat cap than the curved side: it returns the depth of the
+    exit through the side, −(R − ρ + r), instead of −(h − |z| + r) (verified: all wrong cases
+    have the centre inside; centre-outside penetrations are exact). For a centre inside, the
+    minimal exit is through the nearest face, so the exact value is −(min(h − |z|, R − ρ) + r).
+    """
     t1, t2 = type(shape1), type(shape2)
     if t1 is coal.Sphere and t2 is coal.Cylinder:
-        r = shape1.radius
-        shape1 = coal.Ellipsoid(r, r, r)
+        sph, tf_s, cyl, tf_c = shape1, tf1, shape2, tf2
     elif t1 is coal.Cylinder and t2 is coal.Sphere:
-        r = shape2.radius
-        shape2 = coal.Ellipsoid(r, r, r)
+        sph, tf_s, cyl, tf_c = shape2, tf2, shape1, tf1
     else:
         return d
-    res.clear()
-    return coal.distance(shape1, tf1, shape2, tf2, req, res)
+    local = tf_c.getRotation().T @ (tf_s.getTranslation() - tf_c.getTranslation())
+    z, rho = abs(local[2]), math.hypot(local[0], local[1])
+    if z <= cyl.halfLength and rho <= cyl.radius:
+        return -(min(cyl.halfLength - z, cyl.radius - rho) + sph.radius)
+    return d
 
 
 def make_distance_request():
@@ -299,15 +303,18 @@ def _cfg(cfg, section, key):
 def default_cfg(nq=7):
     """A test configuration with every attribute the reference reads (NOT erg's defaults).
 
-    Gains: the symplectic-Euler prediction is only stable if dt·λ_max(M⁻¹K_D) < 2. The URDF has
-    no rotor inertia (armature), so joint 7's effective inertia is ~6.5e-3 kg·m² and Franka's
-    real-robot gains (K_D = 15 on joint 7) give dt·λ_max ≈ 2.3 at 1 ms: the prediction diverges.
-    These gains give ≈ 0.47, all joints over-damped.
+    Gains: the symplectic-Euler prediction at dt = 1 ms is only stable if roughly
+    dt·λ_max(M(q)⁻¹K_D) < 2 for every q reached. The URDF has no rotor inertia (armature), so the
+    effective inertias get small (joint 7: ~6.5e-3 kg·m²; joints 1/3 with the arm folded onto
+    their axis: ~0.02-0.04) and Franka's real-robot gains (K_D = 50…15) give dt·λ_max ≈ 2.3 at
+    the start pose and much more elsewhere: the prediction diverges. With these gains the
+    linearised step has spectral radius < 1 and dt·λ_max(M⁻¹K_D) ≤ 0.91 over 3000 random
+    configurations (damping ratios ≈ 0.6-1 at the start pose).
     """
     ns = SimpleNamespace
     return ns(
         gains=ns(kp=np.array([400.0, 400.0, 400.0, 400.0, 150.0, 100.0, 40.0])[:nq],
-                 kd=np.array([40.0, 40.0, 40.0, 40.0, 10.0, 8.0, 3.0])[:nq]),
+                 kd=np.array([12.0, 12.0, 12.0, 12.0, 3.0, 2.5, 1.0])[:nq]),
         prediction=ns(horizon=0.5, dt=1e-3, mode="exact"),
         terminal=ns(kappa=1.0, energy_max=5.0),
         torque=ns(kappa=0.05, delta=0.5),
@@ -366,7 +373,7 @@ class ReferenceDSM:
         self.res.clear()
         d = coal.distance(shape1, tf1, shape2, tf2, self.req, self.res)
         if d < 0.0:
-            d = _fix_sphere_cylinder_penetration(shape1, tf1, shape2, tf2, d, self.req, self.res)
+            d = _fix_sphere_cylinder_penetration(shape1, tf1, shape2, tf2, d)
         return d
 
     def piece_transforms(self, q):

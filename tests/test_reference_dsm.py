@@ -141,7 +141,7 @@ def test_sphere_vs_finite_cylinder_closed_form(ref, region):
 
 
 def test_coal_sphere_cylinder_cap_penetration_bug(ref):
-    """Documents why ReferenceDSM.signed_distance re-routes sphere–cylinder penetration."""
+    """Documents why ReferenceDSM.signed_distance fixes sphere–cylinder penetration."""
     cyl, s = coal.Cylinder(0.15, 1.0), coal.Sphere(0.04)
     tf = _tf([0.02, 0.0, 0.49])                                  # 1 cm inside the top cap
     assert _sd(s, tf, cyl, coal.Transform3s()) == pytest.approx(-(0.15 + 0.04 - 0.02))
@@ -392,3 +392,24 @@ def test_equilibrium_margins_are_static_distances(ref):
                                                        * cfg.terminal.energy_max, abs=1e-9)
     assert out["classes"]["joint_speed"] == pytest.approx(
         cfg.joint_speed.kappa * (min(ref.dq_max) - cfg.joint_speed.delta), abs=1e-6)
+
+
+def test_sphere_vs_cylinder_everywhere(ref):
+    """Random sphere positions around/inside a cylinder, both argument orders, vs closed form."""
+    R_c, h = 0.15, 0.5
+    cyl = coal.Cylinder(R_c, 2 * h)
+    rot = pin.AngleAxis(0.9, _unit([0.2, -1.0, 0.4])).matrix()
+    origin = np.array([0.3, -0.2, 0.5])
+    tf_c = coal.Transform3s(rot, origin)
+    for _ in range(2000):
+        r = RNG.uniform(0.02, 0.1)
+        local = RNG.uniform(-1, 1, size=3) * np.array([R_c + 0.15, R_c + 0.15, h + 0.15])
+        rho, a = math.hypot(local[0], local[1]), abs(local[2])
+        if rho <= R_c and a <= h:
+            expected = -(min(h - a, R_c - rho) + r)
+        else:
+            expected = math.hypot(max(rho - R_c, 0.0), max(a - h, 0.0)) - r
+        tf_s = _tf(rot @ local + origin)
+        s = coal.Sphere(r)
+        assert ref.signed_distance(s, tf_s, cyl, tf_c) == pytest.approx(expected, abs=1e-9)
+        assert ref.signed_distance(cyl, tf_c, s, tf_s) == pytest.approx(expected, abs=1e-9)

@@ -256,7 +256,8 @@ fn build(
             .iter()
             .position(|f| f.name == name)
             .ok_or_else(|| ErgError::UnknownName { kind: "frame", name: name.to_string() })?,
-        None => frames.len() - 1,
+        // The last link on the last body: the tip of the last chain (UR's tool0).
+        None => frames.iter().rposition(|f| f.body == Some(joints.len() - 1)).unwrap_or(frames.len() - 1),
     };
     let supports = (0..joints.len())
         .map(|b| {
