@@ -80,10 +80,13 @@ pub enum CollisionGeometry {
         /// Full side lengths (m), dimension 3.
         size: [f64; 3],
     },
-    /// A mesh file, resolved to a path on disk.
+    /// A mesh file. Resolution is attempted at load time but a missing file is not an
+    /// error there: dynamics do not need it.
     Mesh {
-        /// Path of the mesh file.
-        path: PathBuf,
+        /// The URDF's `filename` attribute.
+        uri: String,
+        /// The resolved file, if it was found.
+        path: Option<PathBuf>,
         /// Per-axis scale, dimension 3.
         scale: [f64; 3],
     },

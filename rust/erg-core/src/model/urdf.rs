@@ -66,7 +66,8 @@ fn collision_geometry(
             size: [positive("box size", size[0])?, positive("box size", size[1])?, positive("box size", size[2])?],
         },
         urdf_rs::Geometry::Mesh { filename, scale } => CollisionGeometry::Mesh {
-            path: resolve_uri(filename, base_dir, package_dirs)?,
+            uri: filename.clone(),
+            path: resolve_uri(filename, base_dir, package_dirs).ok(),
             scale: scale.map(|s| s.0).unwrap_or([1.0; 3]),
         },
     })
