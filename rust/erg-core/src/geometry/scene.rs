@@ -1,0 +1,364 @@
+//! Obstacles with stable ids, moved and resized in place.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use nalgebra::Vector3;
+
+use super::primitive::{BoundingSphere, HalfSpace, Rounded};
+use crate::error::{check_vector, ErgError, Result};
+use crate::spatial::Pose;
+
+/// Stable identifier of an obstacle in its [`Scene`].
+pub type ObstacleId = usize;
+
+/// Below this length (m) two points are the same point.
+const MIN_LENGTH: f64 = 1e-9;
+
+/// Which margin class of the DSM an obstacle belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Group {
+    /// Walls, spheres, cylinders, capsules, boxes.
+    Obstacle,
+    /// Shapes of a person (updated every tick).
+    Human,
+}
+
+/// An obstacle's shape as the user gives it (world coordinates, SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObstacleShape {
+    /// The half-space `normal·p > offset` is forbidden; `normal` is unit.
+    Wall {
+        /// Unit normal into the forbidden side.
+        normal: Vector3<f64>,
+        /// Offset (m).
+        offset: f64,
+    },
+    /// A sphere.
+    Sphere {
+        /// Centre (m).
+        center: Vector3<f64>,
+        /// Radius (m), > 0.
+        radius: f64,
+    },
+    /// A finite cylinder with flat caps, axis from `p0` to `p1`.
+    Cylinder {
+        /// Centre of one cap (m).
+        p0: Vector3<f64>,
+        /// Centre of the other cap (m), ≠ `p0`.
+        p1: Vector3<f64>,
+        /// Radius (m), > 0.
+        radius: f64,
+    },
+    /// The segment `p0`–`p1` dilated by `radius`.
+    Capsule {
+        /// One end of the segment (m).
+        p0: Vector3<f64>,
+        /// The other end (m), ≠ `p0`.
+        p1: Vector3<f64>,
+        /// Radius (m), > 0.
+        radius: f64,
+    },
+    /// A box.
+    Box {
+        /// World pose of the box centre.
+        pose: Pose,
+        /// Half side lengths (m), > 0.
+        half_extents: Vector3<f64>,
+    },
+}
+
+/// New values for some of an obstacle's parameters ([`Scene::update`]); `None` keeps
+/// the current value. Each field applies to the kinds that have it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ObstaclePatch {
+    /// Wall normal (normalised on use).
+    pub normal: Option<Vector3<f64>>,
+    /// Wall offset (m).
+    pub offset: Option<f64>,
+    /// Sphere centre (m).
+    pub center: Option<Vector3<f64>>,
+    /// Sphere, cylinder, capsule radius (m).
+    pub radius: Option<f64>,
+    /// Cylinder, capsule first end (m).
+    pub p0: Option<Vector3<f64>>,
+    /// Cylinder, capsule second end (m).
+    pub p1: Option<Vector3<f64>>,
+    /// Box pose.
+    pub pose: Option<Pose>,
+    /// Box half extents (m).
+    pub half_extents: Option<Vector3<f64>>,
+    /// Speed bound (m/s).
+    pub speed: Option<f64>,
+}
+
+/// The geometry an obstacle is evaluated with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Solid {
+    HalfSpace(HalfSpace),
+    Rounded(Rounded, BoundingSphere),
+}
+
+/// One obstacle of a [`Scene`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Obstacle {
+    /// Its id, stable for the obstacle's lifetime.
+    pub id: ObstacleId,
+    /// Its shape.
+    pub shape: ObstacleShape,
+    /// Bound on its speed (m/s), ≥ 0: the DSM grows it by `speed · t`.
+    pub speed: f64,
+    /// Robot links it ignores.
+    pub exempt: Vec<String>,
+    /// Its DSM class.
+    pub group: Group,
+    pub(crate) solid: Solid,
+}
+
+/// A set of obstacles in the world frame.
+///
+/// Adding and removing obstacles changes the scene's *layout* (and its
+/// [`layout_stamp`](Scene::layout_stamp)), after which distance workspaces re-size
+/// once; [`update`](Scene::update) changes only numbers, in place.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    obstacles: Vec<Obstacle>,
+    next_id: ObstacleId,
+    stamp: u64,
+}
+
+/// Stamps are unique across all scenes, so a workspace can tell scenes apart too.
+static NEXT_STAMP: AtomicU64 = AtomicU64::new(1);
+
+fn new_stamp() -> u64 {
+    NEXT_STAMP.fetch_add(1, Ordering::Relaxed)
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn positive(what: &str, x: f64) -> Result<f64> {
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(ErgError::Invalid(format!("{what} must be finite and > 0, got {x}")))
+    }
+}
+
+fn finite_point(what: &'static str, p: &Vector3<f64>) -> Result<()> {
+    check_vector(what, p.as_slice(), 3)
+}
+
+fn distinct(p0: &Vector3<f64>, p1: &Vector3<f64>) -> Result<()> {
+    finite_point("p0", p0)?;
+    finite_point("p1", p1)?;
+    if (p1 - p0).norm() <= MIN_LENGTH {
+        return Err(ErgError::Invalid(format!("p0 and p1 must be distinct, both are {p0:?}")));
+    }
+    Ok(())
+}
+
+impl ObstacleShape {
+    /// Checks the parameters and returns the shape in canonical form (wall normal unit).
+    fn validated(self) -> Result<Self> {
+        Ok(match self {
+            ObstacleShape::Wall { normal, offset } => {
+                finite_point("normal", &normal)?;
+                if !offset.is_finite() {
+                    return Err(ErgError::NonFinite("offset"));
+                }
+                let n = normal.norm();
+                if n <= 1e-12 {
+                    return Err(ErgError::Invalid("wall normal must be non-zero".into()));
+                }
+                // n·p > d  ⇔  (n/|n|)·p > d/|n|
+                ObstacleShape::Wall { normal: normal / n, offset: offset / n }
+            }
+            ObstacleShape::Sphere { center, radius } => {
+                finite_point("center", &center)?;
+                ObstacleShape::Sphere { center, radius: positive("radius", radius)? }
+            }
+            ObstacleShape::Cylinder { p0, p1, radius } => {
+                distinct(&p0, &p1)?;
+                ObstacleShape::Cylinder { p0, p1, radius: positive("radius", radius)? }
+            }
+            ObstacleShape::Capsule { p0, p1, radius } => {
+                distinct(&p0, &p1)?;
+                ObstacleShape::Capsule { p0, p1, radius: positive("radius", radius)? }
+            }
+            ObstacleShape::Box { pose, half_extents } => {
+                check_vector("pose", pose.rot.as_slice(), 9)?;
+                finite_point("pose", &pose.trans)?;
+                if (pose.rot.transpose() * pose.rot - nalgebra::Matrix3::identity()).amax() > 1e-9 || pose.rot.determinant() < 0.0 {
+                    return Err(ErgError::Invalid("box pose must be a rigid transform (orthonormal rotation)".into()));
+                }
+                finite_point("half_extents", &half_extents)?;
+                if half_extents.iter().any(|&h| h <= 0.0) {
+                    return Err(ErgError::Invalid(format!("half_extents must be > 0, got {half_extents:?}")));
+                }
+                ObstacleShape::Box { pose, half_extents }
+            }
+        })
+    }
+
+    /// The solid it is evaluated with.
+    fn solid(&self) -> Solid {
+        let rounded = |r: Rounded| Solid::Rounded(r, r.bounding_sphere());
+        match *self {
+            ObstacleShape::Wall { normal, offset } => Solid::HalfSpace(HalfSpace { normal, offset }),
+            ObstacleShape::Sphere { center, radius } => rounded(Rounded::sphere(center, radius)),
+            ObstacleShape::Cylinder { p0, p1, radius } => rounded(Rounded::cylinder(p0, p1, radius)),
+            ObstacleShape::Capsule { p0, p1, radius } => rounded(Rounded::capsule(p0, p1, radius)),
+            ObstacleShape::Box { pose, half_extents } => rounded(Rounded::cuboid(&pose, half_extents)),
+        }
+    }
+
+    /// The kind's name, for messages and plots.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ObstacleShape::Wall { .. } => "wall",
+            ObstacleShape::Sphere { .. } => "sphere",
+            ObstacleShape::Cylinder { .. } => "cylinder",
+            ObstacleShape::Capsule { .. } => "capsule",
+            ObstacleShape::Box { .. } => "box",
+        }
+    }
+
+    /// The shape with `patch` applied; an error if `patch` sets a parameter the kind
+    /// does not have.
+    fn patched(&self, patch: &ObstaclePatch) -> Result<Self> {
+        let kind = self.kind();
+        let set = |name: &str, given: bool, allowed: bool| {
+            if given && !allowed {
+                Err(ErgError::Invalid(format!("a {kind} has no parameter '{name}'")))
+            } else {
+                Ok(())
+            }
+        };
+        let wall = matches!(self, ObstacleShape::Wall { .. });
+        let sphere = matches!(self, ObstacleShape::Sphere { .. });
+        let segment = matches!(self, ObstacleShape::Cylinder { .. } | ObstacleShape::Capsule { .. });
+        let cuboid = matches!(self, ObstacleShape::Box { .. });
+        set("normal", patch.normal.is_some(), wall)?;
+        set("offset", patch.offset.is_some(), wall)?;
+        set("center", patch.center.is_some(), sphere)?;
+        set("radius", patch.radius.is_some(), sphere || segment)?;
+        set("p0", patch.p0.is_some(), segment)?;
+        set("p1", patch.p1.is_some(), segment)?;
+        set("pose", patch.pose.is_some(), cuboid)?;
+        set("half_extents", patch.half_extents.is_some(), cuboid)?;
+        Ok(match *self {
+            ObstacleShape::Wall { normal, offset } => {
+                ObstacleShape::Wall { normal: patch.normal.unwrap_or(normal), offset: patch.offset.unwrap_or(offset) }
+            }
+            ObstacleShape::Sphere { center, radius } => ObstacleShape::Sphere {
+                center: patch.center.unwrap_or(center),
+                radius: patch.radius.unwrap_or(radius),
+            },
+            ObstacleShape::Cylinder { p0, p1, radius } => ObstacleShape::Cylinder {
+                p0: patch.p0.unwrap_or(p0),
+                p1: patch.p1.unwrap_or(p1),
+                radius: patch.radius.unwrap_or(radius),
+            },
+            ObstacleShape::Capsule { p0, p1, radius } => ObstacleShape::Capsule {
+                p0: patch.p0.unwrap_or(p0),
+                p1: patch.p1.unwrap_or(p1),
+                radius: patch.radius.unwrap_or(radius),
+            },
+            ObstacleShape::Box { pose, half_extents } => ObstacleShape::Box {
+                pose: patch.pose.unwrap_or(pose),
+                half_extents: patch.half_extents.unwrap_or(half_extents),
+            },
+        })
+    }
+}
+
+fn check_speed(speed: f64) -> Result<f64> {
+    if speed.is_finite() && speed >= 0.0 {
+        Ok(speed)
+    } else {
+        Err(ErgError::Invalid(format!("speed must be finite and >= 0, got {speed}")))
+    }
+}
+
+impl Scene {
+    /// An empty scene (allocates nothing).
+    pub fn new() -> Self {
+        Scene { obstacles: Vec::new(), next_id: 0, stamp: new_stamp() }
+    }
+
+    /// Adds an obstacle.
+    ///
+    /// # Arguments
+    /// * `speed` - bound on the obstacle's speed (m/s), ≥ 0 (0: static).
+    /// * `exempt` - robot link names the obstacle ignores; checked against a robot when
+    ///   a distance workspace is synchronised with the scene.
+    /// * `group` - the DSM class.
+    ///
+    /// # Returns
+    /// The new obstacle's id.
+    pub fn add(&mut self, shape: ObstacleShape, speed: f64, exempt: Vec<String>, group: Group) -> Result<ObstacleId> {
+        let shape = shape.validated()?;
+        let speed = check_speed(speed)?;
+        let id = self.next_id;
+        self.next_id += 1;
+        self.obstacles.push(Obstacle { id, solid: shape.solid(), shape, speed, exempt, group });
+        self.stamp = new_stamp();
+        Ok(id)
+    }
+
+    /// Moves or resizes obstacle `id` in place (its kind, group and exemptions stay).
+    ///
+    /// # Performance
+    /// Linear search for `id`, then constant time; no allocation (except for an error
+    /// message), and the layout is unchanged.
+    pub fn update(&mut self, id: ObstacleId, patch: &ObstaclePatch) -> Result<()> {
+        let i = self.index_of(id)?;
+        let o = &mut self.obstacles[i];
+        let shape = o.shape.patched(patch)?.validated()?;
+        let speed = check_speed(patch.speed.unwrap_or(o.speed))?;
+        o.shape = shape;
+        o.solid = shape.solid();
+        o.speed = speed;
+        Ok(())
+    }
+
+    /// Removes obstacle `id`; the other ids stay valid.
+    pub fn remove(&mut self, id: ObstacleId) -> Result<()> {
+        let i = self.index_of(id)?;
+        self.obstacles.remove(i);
+        self.stamp = new_stamp();
+        Ok(())
+    }
+
+    /// Position of obstacle `id` in [`obstacles`](Scene::obstacles).
+    pub fn index_of(&self, id: ObstacleId) -> Result<usize> {
+        self.obstacles
+            .iter()
+            .position(|o| o.id == id)
+            .ok_or_else(|| ErgError::UnknownName { kind: "obstacle id", name: id.to_string() })
+    }
+
+    /// The obstacles, in the order they were added.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// Number of obstacles.
+    pub fn len(&self) -> usize {
+        self.obstacles.len()
+    }
+
+    /// Whether the scene has no obstacle.
+    pub fn is_empty(&self) -> bool {
+        self.obstacles.is_empty()
+    }
+
+    /// Changes whenever obstacles are added or removed (never on update); unique
+    /// across scenes.
+    pub fn layout_stamp(&self) -> u64 {
+        self.stamp
+    }
+}
