@@ -23,6 +23,10 @@ damped-least-squares closed-loop inverse kinematics on the Rust kinematics
   iteration (its Jacobian column removed) and the step recomputed, so the other
   joints take over the task instead of the iteration stalling against a clip.
 - Step-size limit ``max_step`` (rad, infinity norm) per iteration.
+- Local minima (the Panda's joint limits split the configurations reaching a
+  pose into separate branches): a descent that stalls is restarted from the
+  middle of the ranges, then from seeded random configurations; the closest
+  result over all descents is returned.
 
 It runs outside the real-time loop (``Governor.set_target_pose``); one solve
 takes a few milliseconds.
@@ -217,7 +221,7 @@ class _Solver:
         s = self.s
         e = self.error(q)
         cost = math.sqrt((self.weights * e) @ (self.weights * e))
-        best = _Run(q, e, cost, False, 0)
+        best = _Run(q, e, cost, False, 0)  # iterations filled in on return
         stall_ref, stall_count = cost, 0
         for it in range(max_iterations):
             ew = self.weights * e
@@ -255,14 +259,14 @@ def solve_ik(
     position_tol: float = 1e-5,
     orientation_tol: float = 1e-4,
     max_iterations: int = 200,
-    restarts: int = 8,
+    restarts: int = 12,
     seed: int = 0,
     max_step: float = 0.2,
     orientation_weight: float = 0.2,
     damping: float = 0.1,
     singular_threshold: float = 0.02,
     singular_damping: float = 0.02,
-    posture_gain: float = 0.1,
+    posture_gain: float = 0.3,
     limit_zone: float = 0.1,
     limit_gain: float = 0.05,
     null_tol: float = 1e-4,
