@@ -11,7 +11,9 @@
 #![warn(missing_docs)]
 
 pub mod algorithms;
+pub mod dsm;
 pub mod error;
+pub mod geometry;
 pub mod model;
 pub mod spatial;
 

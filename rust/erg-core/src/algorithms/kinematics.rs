@@ -67,7 +67,7 @@ pub fn frame_jacobian<'a>(model: &Model, data: &'a mut Data, frame: usize) -> Re
 
 /// Jacobian of the body point `point` (world coordinates) of body `body` into
 /// `data.jacobian`.
-pub(crate) fn frame_jacobian_impl(model: &Model, data: &mut Data, body: Option<usize>, point: &Vector3<f64>) {
+fn frame_jacobian_impl(model: &Model, data: &mut Data, body: Option<usize>, point: &Vector3<f64>) {
     let n = model.nq();
     data.jacobian.iter_mut().for_each(|x| *x = 0.0);
     let Some(b) = body else { return };

@@ -1,0 +1,346 @@
+use super::energy::energy_threshold;
+use super::lever::lever_arms;
+use super::report::{Class, DsmReport, CLASSES};
+use super::settings::{DsmSettings, EnergyMax, Mode};
+use crate::algorithms::{crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl, solve_ddq_impl};
+use crate::error::{check_vector, Result};
+use crate::geometry::{min_distances, DistanceWorkspace, Group, PerClass, RobotGeometry, Scene};
+use crate::model::{Data, Model};
+use crate::spatial::Motion;
+
+/// The predicted trajectory of the last recorded evaluation: `N + 1` samples, joint
+/// quantities row-major `(N + 1) × nq`.
+#[derive(Debug, Clone, Default)]
+pub struct Trajectory {
+    /// Sample times `t_k = k dt` (s), `N + 1`.
+    pub t: Vec<f64>,
+    /// Predicted positions `q̂_k`.
+    pub q: Vec<f64>,
+    /// Predicted velocities `q̂̇_k`.
+    pub dq: Vec<f64>,
+    /// Predicted PD+g torques `τ̂_k`.
+    pub tau: Vec<f64>,
+}
+
+/// The dynamic safety margin of one robot: settings plus every buffer the prediction
+/// writes, allocated once.
+#[derive(Debug, Clone)]
+pub struct Dsm {
+    settings: DsmSettings,
+    steps: usize,
+    data: Data,
+    distances: Option<DistanceWorkspace>,
+    lever: Vec<f64>,
+    lever_finite: bool,
+    lever_sum: f64,
+    q: Vec<f64>,
+    dq: Vec<f64>,
+    tau: Vec<f64>,
+    q_check: Vec<f64>,
+    trajectory: Trajectory,
+}
+
+/// Stands in when no scene is given: self-collisions are still checked.
+static EMPTY_SCENE: std::sync::OnceLock<Scene> = std::sync::OnceLock::new();
+
+/// Running minimum of one class: value, first sample, pair.
+#[derive(Debug, Clone, Copy)]
+struct Running {
+    value: f64,
+    sample: usize,
+    pair: Option<usize>,
+}
+
+impl Running {
+    const NONE: Running = Running { value: f64::INFINITY, sample: 0, pair: None };
+
+    /// Keeps the first strict minimum; a NaN margin (a diverged prediction) counts as
+    /// −∞ so that it can never let Δ through.
+    #[inline]
+    fn update(&mut self, margin: f64, sample: usize, pair: Option<usize>) {
+        let m = if margin.is_nan() { f64::NEG_INFINITY } else { margin };
+        if m < self.value {
+            *self = Running { value: m, sample, pair };
+        }
+    }
+}
+
+impl Dsm {
+    /// A margin evaluator for `model` (and its collision `geometry`, if obstacles or
+    /// self-collisions are to be checked).
+    ///
+    /// # Returns
+    /// An error if the settings are invalid for this model.
+    pub fn new(model: &Model, geometry: Option<&RobotGeometry>, settings: DsmSettings) -> Result<Self> {
+        let n = model.nq();
+        settings.validate(n)?;
+        let steps = settings.steps();
+        let lever = geometry.map(|g| lever_arms(model, g)).unwrap_or_else(|| vec![0.0; n]);
+        let lever_sum = lever.iter().zip(&settings.kp).map(|(r, k)| r * r / k).sum();
+        let samples = steps + 1;
+        Ok(Dsm {
+            steps,
+            data: Data::new(model),
+            distances: geometry.map(|g| DistanceWorkspace::new(model, g)),
+            lever_finite: lever.iter().all(|r| r.is_finite()),
+            lever,
+            lever_sum,
+            q: vec![0.0; n],
+            dq: vec![0.0; n],
+            tau: vec![0.0; n],
+            q_check: vec![0.0; n],
+            trajectory: Trajectory {
+                t: vec![0.0; samples],
+                q: vec![0.0; samples * n],
+                dq: vec![0.0; samples * n],
+                tau: vec![0.0; samples * n],
+            },
+            settings,
+        })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &DsmSettings {
+        &self.settings
+    }
+
+    /// The lever arms `r_j` used by the fast mode and the automatic energy threshold.
+    pub fn lever(&self) -> &[f64] {
+        &self.lever
+    }
+
+    /// The distance workspace (pairs of the last evaluation), if there is geometry.
+    pub fn distance_workspace(&self) -> Option<&DistanceWorkspace> {
+        self.distances.as_ref()
+    }
+
+    /// The prediction of the last evaluation made with `record = true`.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    /// Evaluates the margin from the measured state with `q_v` held.
+    ///
+    /// # Arguments
+    /// * `geometry` - the robot's collision geometry (the one given to [`Dsm::new`]);
+    ///   `None` skips the distance classes.
+    /// * `scene` - the obstacles; `None`: none (self-collisions are still checked).
+    /// * `q`, `dq` - measured positions and velocities, dimension `nq`.
+    /// * `q_v` - the applied reference, dimension `nq`.
+    /// * `record` - also store the predicted trajectory ([`Dsm::trajectory`]).
+    ///
+    /// # Performance
+    /// `N + 1` samples of forward kinematics, gravity and the end-effector twist, `N` of
+    /// RNEA, CRBA and a Cholesky solve, plus the distance classes. In exact mode a pair
+    /// is skipped only when a bounding-sphere lower bound shows it cannot lower its
+    /// class's running minimum, which changes nothing. No allocation.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate(
+        &mut self,
+        model: &Model,
+        geometry: Option<&RobotGeometry>,
+        scene: Option<&Scene>,
+        q: &[f64],
+        dq: &[f64],
+        q_v: &[f64],
+        record: bool,
+    ) -> Result<DsmReport> {
+        let n = model.nq();
+        check_vector("q", q, n)?;
+        check_vector("dq", dq, n)?;
+        check_vector("q_v", q_v, n)?;
+        let scene = scene.unwrap_or_else(|| EMPTY_SCENE.get_or_init(Scene::new));
+        let geometry = geometry.filter(|g| !(scene.is_empty() && g.self_pairs.is_empty()));
+        let (dt, steps) = (self.settings.dt, self.steps);
+        let energy_max = self.energy_max(model, geometry, scene, q_v)?;
+        let s = &self.settings;
+        let speeds = class_speeds(scene, s.human_speed);
+        let stride = match s.mode {
+            Mode::Fast { stride } if self.lever_finite => stride,
+            _ => 1,
+        };
+        let ee = &model.frames[model.ee_frame];
+        self.q.copy_from_slice(q);
+        self.dq.copy_from_slice(dq);
+        let mut run = [Running::NONE; 9];
+        let mut checked = PerClass { obstacles: Running::NONE, humans: Running::NONE, self_collision: Running::NONE };
+        let mut t_check = 0.0;
+        let mut energy_terminal = 0.0;
+        for k in 0..=steps {
+            let t = k as f64 * dt;
+            forward_kinematics_impl(model, &mut self.data, &self.q);
+            gravity_impl(model, &mut self.data);
+            let (mut m_tau, mut m_pos, mut m_spd) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            for (i, j) in model.joints.iter().enumerate() {
+                let tau = s.kp[i] * (q_v[i] - self.q[i]) - s.kd[i] * self.dq[i] + self.data.gravity[i];
+                self.tau[i] = tau;
+                m_tau = m_tau.min((j.tau_max - tau).min(tau + j.tau_max));
+                m_pos = m_pos.min((j.q_max - self.q[i]).min(self.q[i] - j.q_min));
+                m_spd = m_spd.min(j.dq_max - self.dq[i].abs());
+            }
+            run[Class::Torque.index()].update(m_tau - s.torque.delta, k, None);
+            run[Class::JointPosition.index()].update(m_pos - s.joint_position.delta, k, None);
+            run[Class::JointSpeed.index()].update(m_spd - s.joint_speed.delta, k, None);
+            if let Some(b) = ee.body {
+                // Twist of the end-effector body at the world origin, shifted to the frame.
+                let mut twist = Motion::zero();
+                for &j in &model.supports[b] {
+                    twist = twist.add(&self.data.subspaces[j].scale(self.dq[j]));
+                }
+                let p = self.data.body_poses[b].transform_point(&ee.placement.trans);
+                let v = twist.lin + twist.ang.cross(&p);
+                run[Class::EeLinearSpeed.index()].update(s.v_max - v.norm() - s.ee_linear.delta, k, None);
+                run[Class::EeAngularSpeed.index()].update(s.omega_max - twist.ang.norm() - s.ee_angular.delta, k, None);
+            }
+            if let (Some(g), Some(ws)) = (geometry, self.distances.as_mut()) {
+                let deltas = PerClass { obstacles: s.obstacles.delta, humans: s.humans.delta, self_collision: s.self_collision.delta };
+                if k % stride == 0 || k == steps {
+                    // Exact: a pair matters only if it beats its class's running minimum
+                    // (in distance units); fast: every pair of a checked sample matters.
+                    let cutoff = if stride == 1 {
+                        PerClass {
+                            obstacles: run[Class::Obstacles.index()].value + deltas.obstacles,
+                            humans: run[Class::Humans.index()].value + deltas.humans + s.human_speed * t,
+                            self_collision: run[Class::SelfCollision.index()].value + deltas.self_collision,
+                        }
+                    } else {
+                        PerClass { obstacles: f64::INFINITY, humans: f64::INFINITY, self_collision: f64::INFINITY }
+                    };
+                    let mut mins = min_distances(model, &self.data, g, scene, ws, t, &cutoff)?;
+                    // Every human shape also approaches at `human_speed`: a common shift.
+                    mins.humans.value -= s.human_speed * t;
+                    checked = PerClass {
+                        obstacles: Running { value: mins.obstacles.value, sample: k, pair: mins.obstacles.pair },
+                        humans: Running { value: mins.humans.value, sample: k, pair: mins.humans.pair },
+                        self_collision: Running { value: mins.self_collision.value, sample: k, pair: mins.self_collision.pair },
+                    };
+                    t_check = t;
+                    self.q_check.copy_from_slice(&self.q);
+                }
+                // Between checks (fast mode), any robot point has moved at most
+                // L = Σ r_j |q_j − q_j(check)| and obstacles at most speed · (t − t_check).
+                let travel: f64 = if k == checked.obstacles.sample {
+                    0.0
+                } else {
+                    self.lever.iter().zip(self.q.iter().zip(&self.q_check)).map(|(r, (a, b))| r * (a - b).abs()).sum()
+                };
+                let since = t - t_check;
+                for (class, c, delta, shrink) in [
+                    (Class::Obstacles, checked.obstacles, deltas.obstacles, travel + speeds.obstacles * since),
+                    (Class::Humans, checked.humans, deltas.humans, travel + speeds.humans * since),
+                    (Class::SelfCollision, checked.self_collision, deltas.self_collision, 2.0 * travel),
+                ] {
+                    run[class.index()].update(c.value - shrink - delta, k, c.pair);
+                }
+            }
+            if record {
+                self.trajectory.t[k] = t;
+                self.trajectory.q[k * n..(k + 1) * n].copy_from_slice(&self.q);
+                self.trajectory.dq[k * n..(k + 1) * n].copy_from_slice(&self.dq);
+                self.trajectory.tau[k * n..(k + 1) * n].copy_from_slice(&self.tau);
+            }
+            if k == steps {
+                crba_impl(model, &mut self.data);
+                energy_terminal = self.energy(q_v);
+                break;
+            }
+            // q̈ = M⁻¹ (τ̂ − C q̇ − g), then symplectic Euler.
+            rnea_impl(model, &mut self.data, &self.dq, None);
+            for i in 0..n {
+                self.data.ddq[i] = self.tau[i] - self.data.tau[i];
+            }
+            solve_ddq_impl(model, &mut self.data)?;
+            for i in 0..n {
+                self.dq[i] += dt * self.data.ddq[i];
+                self.q[i] += dt * self.dq[i];
+            }
+        }
+        let s = &self.settings;
+        let kappa = [
+            s.torque.kappa,
+            s.joint_position.kappa,
+            s.joint_speed.kappa,
+            s.ee_linear.kappa,
+            s.ee_angular.kappa,
+            s.obstacles.kappa,
+            s.humans.kappa,
+            s.self_collision.kappa,
+        ];
+        let mut report = DsmReport {
+            delta: 0.0,
+            class_delta: [f64::INFINITY; 9],
+            class_sample: [0; 9],
+            class_pair: [None; 9],
+            limiting: Class::Terminal,
+            energy_max,
+            energy_terminal,
+            samples: steps + 1,
+        };
+        for (c, r) in run.iter().take(8).enumerate() {
+            if r.value < f64::INFINITY {
+                report.class_delta[c] = kappa[c] * r.value;
+            }
+            report.class_sample[c] = r.sample;
+            report.class_pair[c] = r.pair;
+        }
+        let terminal = s.terminal_kappa * (energy_max - energy_terminal);
+        report.class_delta[Class::Terminal.index()] = if terminal.is_nan() { f64::NEG_INFINITY } else { terminal };
+        report.class_sample[Class::Terminal.index()] = steps;
+        let mut best = f64::INFINITY;
+        for c in CLASSES {
+            if report.class_delta[c.index()] < best {
+                best = report.class_delta[c.index()];
+                report.limiting = c;
+            }
+        }
+        report.delta = if best > 0.0 { best } else { 0.0 };
+        Ok(report)
+    }
+
+    /// `E = ½ q̇ᵀ M q̇ + ½ (q_v − q)ᵀ K_P (q_v − q)` at the current state, with the mass
+    /// matrix already in `self.data`.
+    fn energy(&self, q_v: &[f64]) -> f64 {
+        let n = self.q.len();
+        let m = &self.data.mass_matrix;
+        let mut e = 0.0;
+        for i in 0..n {
+            let row: f64 = (0..n).map(|j| m[i * n + j] * self.dq[j]).sum();
+            let err = q_v[i] - self.q[i];
+            e += 0.5 * (self.dq[i] * row + self.settings.kp[i] * err * err);
+        }
+        e
+    }
+
+    /// The configured `E_max`, or the automatic threshold at `q_v`.
+    fn energy_max(&mut self, model: &Model, geometry: Option<&RobotGeometry>, scene: &Scene, q_v: &[f64]) -> Result<f64> {
+        let s = &self.settings;
+        if let EnergyMax::Fixed(e) = s.energy_max {
+            return Ok(e);
+        }
+        let mut obstacle_margin = f64::INFINITY;
+        let mut self_margin = f64::INFINITY;
+        if let (Some(g), Some(ws)) = (geometry, self.distances.as_mut()) {
+            forward_kinematics_impl(model, &mut self.data, q_v);
+            let inf = PerClass { obstacles: f64::INFINITY, humans: f64::INFINITY, self_collision: f64::INFINITY };
+            let mins = min_distances(model, &self.data, g, scene, ws, 0.0, &inf)?;
+            obstacle_margin = (mins.obstacles.value - s.obstacles.delta).min(mins.humans.value - s.humans.delta);
+            self_margin = mins.self_collision.value - s.self_collision.delta;
+        }
+        let delta_q = s.joint_position.delta;
+        let range = model.joints.iter().zip(q_v).map(|(j, &v)| (v - j.q_min).min(j.q_max - v) - delta_q);
+        Ok(energy_threshold(&s.kp, range, self.lever_sum, obstacle_margin, self_margin))
+    }
+}
+
+/// The largest obstacle speed per class (humans: plus the approach speed), which bounds
+/// how much any pair's distance can shrink per second between two checks.
+fn class_speeds(scene: &Scene, human_speed: f64) -> PerClass<f64> {
+    let mut v = PerClass { obstacles: 0.0, humans: human_speed, self_collision: 0.0 };
+    for o in scene.obstacles() {
+        match o.group {
+            Group::Obstacle => v.obstacles = v.obstacles.max(o.speed),
+            Group::Human => v.humans = v.humans.max(o.speed + human_speed),
+        }
+    }
+    v
+}

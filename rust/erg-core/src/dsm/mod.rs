@@ -1,0 +1,18 @@
+//! The trajectory-based dynamic safety margin (DESIGN.md §4).
+//!
+//! With the applied reference `q_v` held, the PD+g closed loop is predicted from the
+//! measured state by symplectic Euler; every sample is checked against every
+//! constraint class, and the margin `Δ = max(0, min_c κ_c min_k margin_c(k))` says how
+//! fast `q_v` may move.
+
+mod energy;
+mod evaluate;
+mod lever;
+mod report;
+mod settings;
+
+pub use energy::energy_threshold;
+pub use evaluate::{Dsm, Trajectory};
+pub use lever::lever_arms;
+pub use report::{Class, DsmReport, CLASSES};
+pub use settings::{ClassGains, DsmSettings, EnergyMax, Mode};
