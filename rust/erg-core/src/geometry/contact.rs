@@ -1,12 +1,15 @@
 //! Signed distance, witness points and normal between two solids.
 
-use nalgebra::{Isometry3, Unit, Vector3};
+use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use parry3d_f64::query::epa::EPA;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
-use parry3d_f64::shape::{Cuboid, Cylinder};
+use parry3d_f64::shape::{Cuboid, Cylinder, Segment};
 
 use super::primitive::{Core, HalfSpace, Rounded};
 use super::segment::closest_points_segment_segment;
+
+/// Relative orientations of the EPA warm-up in [`ConvexSolver::new`].
+const WARM_UP_ORIENTATIONS: usize = 24;
 
 /// The result of one distance query between a solid `a` and another solid `b`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,7 +39,6 @@ impl PairContact {
 
 /// Reusable state of the GJK/EPA queries: with it, no query allocates once its EPA
 /// buffers have grown (they are grown at construction, see [`ConvexSolver::new`]).
-#[derive(Clone)]
 pub struct ConvexSolver {
     simplex: VoronoiSimplex,
     epa: EPA,
@@ -48,6 +50,13 @@ impl std::fmt::Debug for ConvexSolver {
     }
 }
 
+impl Clone for ConvexSolver {
+    /// A fresh solver: the state is scratch space, nothing of it needs copying.
+    fn clone(&self) -> Self {
+        Self::new()
+    }
+}
+
 impl Default for ConvexSolver {
     fn default() -> Self {
         Self::new()
@@ -55,31 +64,41 @@ impl Default for ConvexSolver {
 }
 
 impl ConvexSolver {
-    /// A solver whose EPA buffers are pre-grown on deep cylinder–cylinder and box–box
-    /// overlaps (curved shapes need the most EPA iterations), so that penetration
-    /// queries later reuse that capacity instead of allocating.
+    /// A solver whose EPA buffers are pre-grown on deep overlaps of every core pairing
+    /// at many relative orientations (curved cylinders need the most EPA iterations,
+    /// and EPA stops at 100), so that penetration queries later reuse that capacity
+    /// instead of allocating.
     pub fn new() -> Self {
         let mut s = ConvexSolver { simplex: VoronoiSimplex::new(), epa: EPA::new() };
-        let cyl = Rounded { core: Core::Cylinder(Isometry3::identity(), Cylinder::new(0.5, 0.3)), radius: 0.0 };
-        let tilted = Isometry3::new(Vector3::new(0.01, 0.02, 0.0), Vector3::new(0.3, 0.2, 0.1));
-        let cyl2 = Rounded { core: Core::Cylinder(tilted, Cylinder::new(0.4, 0.25)), radius: 0.0 };
-        let bx = Rounded { core: Core::Box(Isometry3::identity(), Cuboid::new(Vector3::new(0.3, 0.2, 0.1))), radius: 0.0 };
-        let bx2 = Rounded { core: Core::Box(tilted, Cuboid::new(Vector3::new(0.2, 0.3, 0.1))), radius: 0.0 };
-        s.rounded(&cyl, &cyl2);
-        s.rounded(&bx, &bx2);
-        s.rounded(&cyl, &bx2);
+        let cylinder = |iso| Rounded { core: Core::Cylinder(iso, Cylinder::new(0.4, 0.3)), radius: 0.0 };
+        let cuboid = |iso| Rounded { core: Core::Box(iso, Cuboid::new(Vector3::new(0.3, 0.2, 0.1))), radius: 0.0 };
+        let segment = |iso: Isometry3<f64>| {
+            let (a, b) = (iso * Point3::new(0.0, -0.3, 0.0), iso * Point3::new(0.0, 0.3, 0.0));
+            Rounded { core: Core::Segment(Segment::new(a, b)), radius: 0.05 }
+        };
+        for k in 0..WARM_UP_ORIENTATIONS {
+            let a = k as f64 * 0.37;
+            let iso = Isometry3::new(Vector3::new(0.01 * a.sin(), 0.02, 0.01 * a.cos()), Vector3::new(a, 0.5 * a, 0.25 * a));
+            let (c, b) = (cylinder(Isometry3::identity()), cuboid(Isometry3::identity()));
+            for (x, y) in [(cylinder(iso), c), (cuboid(iso), b), (cylinder(iso), b), (segment(iso), c), (segment(iso), b)] {
+                s.rounded(&x, &y);
+            }
+        }
         s
     }
 
     /// Signed distance between two rounded solids.
     ///
     /// # Performance
-    /// Segment/point cores (spheres, capsules): closed form. Otherwise GJK on the cores
-    /// (EPA when the cores overlap), then the radii are subtracted: GJK converges
-    /// on the polytope-like cores far better than on the dilated solids.
+    /// Segment/point cores (spheres, capsules) against each other: closed form.
+    /// A segment against a box or cylinder core: a 1-D minimisation over the segment
+    /// with exact point projections onto the core (a few projections, witness points
+    /// and normal to ~1e-12). Everything else, and a segment reaching into a core:
+    /// GJK on the cores (EPA when they overlap), then the radii are subtracted.
     #[inline]
     pub fn rounded(&mut self, a: &Rounded, b: &Rounded) -> PairContact {
-        match (&a.core, &b.core) {
+        let (ra, rb) = (a.radius, b.radius);
+        let separated = match (&a.core, &b.core) {
             (Core::Segment(sa), Core::Segment(sb)) => {
                 let (ca, cb) = closest_points_segment_segment(&sa.a.coords, &sa.b.coords, &sb.a.coords, &sb.b.coords);
                 let d = ca - cb;
@@ -90,10 +109,13 @@ impl ConvexSolver {
                     // The cores touch: any direction separates; prefer one normal to both.
                     fallback_normal(&(sa.b - sa.a), &(sb.b - sb.a))
                 };
-                PairContact::from_cores(ca, cb, dist, normal, a.radius, b.radius)
+                return PairContact::from_cores(ca, cb, dist, normal, ra, rb);
             }
-            _ => self.gjk(a, b),
-        }
+            (Core::Segment(sa), cb) => segment_core(sa, cb).map(|(pa, pb, d)| PairContact::from_cores(pa, pb, d, (pa - pb) / d, ra, rb)),
+            (ca, Core::Segment(sb)) => segment_core(sb, ca).map(|(pb, pa, d)| PairContact::from_cores(pa, pb, d, (pa - pb) / d, ra, rb)),
+            _ => None,
+        };
+        separated.unwrap_or_else(|| self.gjk(a, b))
     }
 
     fn gjk(&mut self, a: &Rounded, b: &Rounded) -> PairContact {
@@ -152,3 +174,65 @@ fn fallback_normal(u: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
         Vector3::x()
     }
 }
+
+/// Below this core distance (m) a segment is taken to reach into a core, and the
+/// penetration is left to EPA.
+const CORE_CONTACT: f64 = 1e-9;
+
+/// Closest points of a segment and a box or cylinder core, if they are apart.
+///
+/// `g(s) = dist(a + s (b − a), core)` is convex and C¹ while the segment stays out of
+/// the core, with `g'(s) = (b − a)·n(s)`: Illinois regula falsi on `g'` over `[0, 1]`
+/// with exact point projections (parry's `PointQuery`), starting from the end points.
+///
+/// # Returns
+/// `(point on segment, point on core, distance)`, or `None` if the segment meets
+/// (or comes within [`CORE_CONTACT`] of) the core.
+fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+    let (a, d) = (seg.a.coords, seg.b - seg.a);
+    let eval = |s: f64| -> Option<(f64, Vector3<f64>, Vector3<f64>, f64)> {
+        let p = a + d * s;
+        let q = core.project_outside(&p)?;
+        let dist = (p - q).norm();
+        (dist > CORE_CONTACT).then(|| (d.dot(&(p - q)) / dist, p, q, dist))
+    };
+    let lo = eval(0.0)?;
+    if lo.0 >= 0.0 {
+        return Some((lo.1, lo.2, lo.3));
+    }
+    let hi = eval(1.0)?;
+    if hi.0 <= 0.0 {
+        return Some((hi.1, hi.2, hi.3));
+    }
+    let tol = 1e-13 / d.norm();
+    let (mut s_lo, mut f_lo, mut s_hi, mut f_hi) = (0.0, lo.0, 1.0, hi.0);
+    let mut best = if lo.3 < hi.3 { lo } else { hi };
+    let mut last_side = 0i8;
+    for _ in 0..SEGMENT_CORE_ITERATIONS {
+        let s = ((s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo)).clamp(s_lo, s_hi);
+        let e = eval(s)?;
+        if e.3 < best.3 {
+            best = e;
+        }
+        if e.0 < 0.0 {
+            (s_lo, f_lo) = (s, e.0);
+            if last_side < 0 {
+                f_hi *= 0.5; // Illinois: keep the stale end from stalling the bracket
+            }
+            last_side = -1;
+        } else {
+            (s_hi, f_hi) = (s, e.0);
+            if last_side > 0 {
+                f_lo *= 0.5;
+            }
+            last_side = 1;
+        }
+        if s_hi - s_lo <= tol || e.0 == 0.0 {
+            break;
+        }
+    }
+    Some((best.1, best.2, best.3))
+}
+
+/// Iteration cap of [`segment_core`] (convergence is superlinear: ~5 are typical).
+const SEGMENT_CORE_ITERATIONS: usize = 40;

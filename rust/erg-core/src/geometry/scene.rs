@@ -119,7 +119,7 @@ pub struct Obstacle {
 /// Adding and removing obstacles changes the scene's *layout* (and its
 /// [`layout_stamp`](Scene::layout_stamp)), after which distance workspaces re-size
 /// once; [`update`](Scene::update) changes only numbers, in place.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Scene {
     obstacles: Vec<Obstacle>,
     next_id: ObstacleId,

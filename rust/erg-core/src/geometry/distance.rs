@@ -1,0 +1,299 @@
+//! Distances of every robot–obstacle and self pair for one configuration.
+
+use nalgebra::Vector3;
+
+use super::contact::{rounded_halfspace, ConvexSolver, PairContact};
+use super::primitive::{BoundingSphere, Rounded};
+use super::robot::{place_shapes, RobotGeometry};
+use super::scene::{Group, ObstacleId, Scene, Solid};
+use crate::algorithms::point_gradient;
+use crate::error::{ErgError, Result};
+use crate::model::{Data, Model};
+
+/// What a robot shape is paired with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PairKind {
+    /// An obstacle of the scene.
+    Obstacle {
+        /// Its position in [`Scene::obstacles`].
+        index: usize,
+        /// Its id.
+        id: ObstacleId,
+        /// Its DSM class.
+        group: Group,
+    },
+    /// Another robot shape.
+    SelfCollision {
+        /// Index of the other shape (`b`; the pair's `shape` is `a`).
+        other: usize,
+    },
+}
+
+/// One evaluated pair: a robot shape and what it is paired with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Pair {
+    /// Index of the robot shape in [`RobotGeometry::shapes`].
+    pub shape: usize,
+    /// The other side.
+    pub kind: PairKind,
+}
+
+/// Signed distance, witness points and normal of one pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairDistance {
+    /// Signed distance (m), negative when penetrating.
+    pub distance: f64,
+    /// Witness point on the robot shape (world, m).
+    pub point_robot: Vector3<f64>,
+    /// Witness point on the obstacle or the other robot shape (world, m).
+    pub point_other: Vector3<f64>,
+    /// Unit normal from the other object towards the robot shape.
+    pub normal: Vector3<f64>,
+}
+
+impl From<PairContact> for PairDistance {
+    fn from(c: PairContact) -> Self {
+        PairDistance { distance: c.distance, point_robot: c.point_a, point_other: c.point_b, normal: c.normal }
+    }
+}
+
+/// One value per margin class.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PerClass<T> {
+    /// Robot–obstacle pairs of [`Group::Obstacle`].
+    pub obstacles: T,
+    /// Robot–obstacle pairs of [`Group::Human`].
+    pub humans: T,
+    /// Self-collision pairs.
+    pub self_collision: T,
+}
+
+impl<T> PerClass<T> {
+    fn get_mut(&mut self, kind: &PairKind) -> &mut T {
+        match kind {
+            PairKind::Obstacle { group: Group::Obstacle, .. } => &mut self.obstacles,
+            PairKind::Obstacle { group: Group::Human, .. } => &mut self.humans,
+            PairKind::SelfCollision { .. } => &mut self.self_collision,
+        }
+    }
+
+    fn get(&self, kind: &PairKind) -> &T {
+        match kind {
+            PairKind::Obstacle { group: Group::Obstacle, .. } => &self.obstacles,
+            PairKind::Obstacle { group: Group::Human, .. } => &self.humans,
+            PairKind::SelfCollision { .. } => &self.self_collision,
+        }
+    }
+}
+
+/// The minimum of a class and the pair that attains it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MinPair {
+    /// Minimum over the class's evaluated pairs of `distance − speed · t` (m);
+    /// `+inf` when no pair was evaluated.
+    pub value: f64,
+    /// Index into [`DistanceWorkspace::pairs`] of the minimising pair.
+    pub pair: Option<usize>,
+}
+
+/// Everything a distance evaluation writes, sized once for a robot and a scene layout.
+///
+/// Created for one [`RobotGeometry`]; always pass that geometry with it. Synchronising
+/// with a scene ([`sync`](DistanceWorkspace::sync), done by [`distances`] and
+/// [`min_distances`]) allocates only when the scene's layout changed (obstacles added
+/// or removed, or another scene): moving obstacles never re-sizes anything.
+#[derive(Debug, Clone)]
+pub struct DistanceWorkspace {
+    nq: usize,
+    layout: Option<u64>,
+    placed: Vec<Rounded>,
+    bounds: Vec<BoundingSphere>,
+    pairs: Vec<Pair>,
+    results: Vec<PairDistance>,
+    gradients: Vec<f64>,
+    solver: ConvexSolver,
+}
+
+impl DistanceWorkspace {
+    /// A workspace for `geometry` on `model` (synchronised with no scene yet).
+    pub fn new(model: &Model, geometry: &RobotGeometry) -> Self {
+        let n = geometry.shapes.len();
+        let placed = geometry.shapes.iter().map(|s| s.local).collect();
+        DistanceWorkspace {
+            nq: model.nq(),
+            layout: None,
+            placed,
+            bounds: vec![BoundingSphere { center: Vector3::zeros(), radius: 0.0 }; n],
+            pairs: Vec::new(),
+            results: Vec::new(),
+            gradients: Vec::new(),
+            solver: ConvexSolver::new(),
+        }
+    }
+
+    /// Lays out the pairs for `scene`: for each obstacle (scene order) the robot shapes
+    /// it does not exempt (shape order), then the self pairs. A no-op if the scene's
+    /// layout is the one already laid out.
+    ///
+    /// # Returns
+    /// An error if an obstacle exempts a link the robot does not have.
+    pub fn sync(&mut self, model: &Model, geometry: &RobotGeometry, scene: &Scene) -> Result<()> {
+        if self.layout == Some(scene.layout_stamp()) {
+            return Ok(());
+        }
+        let mut pairs = Vec::new();
+        for (index, o) in scene.obstacles().iter().enumerate() {
+            if let Some(bad) = o.exempt.iter().find(|l| model.frames.iter().all(|f| f.name != **l)) {
+                return Err(ErgError::Invalid(format!("obstacle {} exempts unknown link '{bad}'", o.id)));
+            }
+            let kind = PairKind::Obstacle { index, id: o.id, group: o.group };
+            pairs.extend(
+                (0..geometry.shapes.len())
+                    .filter(|&s| !o.exempt.contains(&geometry.shapes[s].link))
+                    .map(|shape| Pair { shape, kind }),
+            );
+        }
+        pairs.extend(geometry.self_pairs.iter().map(|&(a, b)| Pair { shape: a, kind: PairKind::SelfCollision { other: b } }));
+        let zero = PairDistance { distance: 0.0, point_robot: Vector3::zeros(), point_other: Vector3::zeros(), normal: Vector3::zeros() };
+        self.results = vec![zero; pairs.len()];
+        self.gradients = vec![0.0; pairs.len() * self.nq];
+        self.pairs = pairs;
+        self.layout = Some(scene.layout_stamp());
+        Ok(())
+    }
+
+    /// The pairs, in evaluation order.
+    pub fn pairs(&self) -> &[Pair] {
+        &self.pairs
+    }
+
+    /// The results of the last [`distances`], one per pair.
+    pub fn results(&self) -> &[PairDistance] {
+        &self.results
+    }
+
+    /// The gradients `∂distance/∂q` of the last [`distances`], pairs × `nq`, row-major.
+    pub fn gradients(&self) -> &[f64] {
+        &self.gradients
+    }
+
+    /// The robot shapes placed in the world by the last evaluation.
+    pub fn placed_shapes(&self) -> &[Rounded] {
+        &self.placed
+    }
+
+    fn contact(&mut self, scene: &Scene, pair: &Pair) -> PairContact {
+        let a = &self.placed[pair.shape];
+        match pair.kind {
+            PairKind::Obstacle { index, .. } => match &scene.obstacles()[index].solid {
+                Solid::HalfSpace(h) => rounded_halfspace(a, h),
+                Solid::Rounded(r, _) => self.solver.rounded(a, r),
+            },
+            PairKind::SelfCollision { other } => self.solver.rounded(a, &self.placed[other]),
+        }
+    }
+
+    /// A lower bound on `distance − speed · t` of `pair` from bounding spheres.
+    #[inline]
+    fn lower_bound(&self, scene: &Scene, pair: &Pair, t: f64) -> f64 {
+        let a = &self.bounds[pair.shape];
+        match pair.kind {
+            PairKind::Obstacle { index, .. } => {
+                let o = &scene.obstacles()[index];
+                let lb = match &o.solid {
+                    Solid::HalfSpace(h) => h.distance_lower_bound(a),
+                    Solid::Rounded(_, b) => a.distance_lower_bound(b),
+                };
+                lb - o.speed * t
+            }
+            PairKind::SelfCollision { other } => a.distance_lower_bound(&self.bounds[other]),
+        }
+    }
+}
+
+/// Speed bound of the pair's other side (0 for self pairs).
+#[inline]
+fn speed(scene: &Scene, pair: &Pair) -> f64 {
+    match pair.kind {
+        PairKind::Obstacle { index, .. } => scene.obstacles()[index].speed,
+        PairKind::SelfCollision { .. } => 0.0,
+    }
+}
+
+/// Every pair's signed distance, witness points, normal and joint-space gradient.
+///
+/// Call after [`forward_kinematics`](crate::algorithms::forward_kinematics) on `data`.
+/// The gradient is `J_p(q)ᵀ n` with `p` the robot witness point and `n` the normal,
+/// `(J_a − J_b)ᵀ n` for self pairs.
+///
+/// # Returns
+/// Nothing: results in [`DistanceWorkspace::results`] and
+/// [`DistanceWorkspace::gradients`], in the order of [`DistanceWorkspace::pairs`].
+///
+/// # Performance
+/// No allocation once the workspace is synchronised with the scene's layout.
+/// Closed form for sphere, capsule and wall pairs; GJK (EPA inside) otherwise.
+pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &Scene, ws: &mut DistanceWorkspace) -> Result<()> {
+    ws.sync(model, geometry, scene)?;
+    place_shapes(geometry, &data.body_poses, &mut ws.placed);
+    let nq = ws.nq;
+    for k in 0..ws.pairs.len() {
+        let pair = ws.pairs[k];
+        let c = ws.contact(scene, &pair);
+        let row = &mut ws.gradients[k * nq..(k + 1) * nq];
+        row.fill(0.0);
+        point_gradient(model, data, geometry.shapes[pair.shape].body, &c.point_a, &c.normal, 1.0, row);
+        if let PairKind::SelfCollision { other } = pair.kind {
+            point_gradient(model, data, geometry.shapes[other].body, &c.point_b, &c.normal, -1.0, row);
+        }
+        ws.results[k] = c.into();
+    }
+    Ok(())
+}
+
+/// The DSM's fast path: per class, the minimum over pairs of `distance − speed · t`
+/// and the pair attaining it.
+///
+/// A pair is skipped when a bounding-sphere lower bound on its value is ≥ the class's
+/// `cutoff` or ≥ the class's minimum so far: such a pair cannot bring the minimum
+/// below the cutoff. Hence each returned value equals the true minimum whenever that
+/// is < the cutoff, and is ≥ the cutoff otherwise. Pass `f64::INFINITY` cutoffs for
+/// exact minima.
+///
+/// # Arguments
+/// * `t` - prediction time (s) by which obstacles may have moved `speed · t`.
+/// * `cutoff` - per class, the value above which the minimum no longer matters (m).
+///
+/// # Performance
+/// No allocation once synchronised; no gradients, and pruned pairs cost a bounding
+/// sphere test.
+pub fn min_distances(
+    model: &Model,
+    data: &Data,
+    geometry: &RobotGeometry,
+    scene: &Scene,
+    ws: &mut DistanceWorkspace,
+    t: f64,
+    cutoff: &PerClass<f64>,
+) -> Result<PerClass<MinPair>> {
+    ws.sync(model, geometry, scene)?;
+    place_shapes(geometry, &data.body_poses, &mut ws.placed);
+    for (b, p) in ws.bounds.iter_mut().zip(ws.placed.iter()) {
+        *b = p.bounding_sphere();
+    }
+    let none = MinPair { value: f64::INFINITY, pair: None };
+    let mut best = PerClass { obstacles: none, humans: none, self_collision: none };
+    for k in 0..ws.pairs.len() {
+        let pair = ws.pairs[k];
+        let bound = ws.lower_bound(scene, &pair, t);
+        if bound >= *cutoff.get(&pair.kind) || bound >= best.get(&pair.kind).value {
+            continue;
+        }
+        let value = ws.contact(scene, &pair).distance - speed(scene, &pair) * t;
+        let slot = best.get_mut(&pair.kind);
+        if value < slot.value {
+            *slot = MinPair { value, pair: Some(k) };
+        }
+    }
+    Ok(best)
+}
