@@ -6,8 +6,9 @@ joint-range, speed, obstacle and self-collision limits. The rigid-body model,
 geometry and the dynamic-safety-margin rollout run in Rust (``erg._core``).
 """
 
-from ._core import Robot, __version__
+from ._core import Robot, Scene, __version__
 from .config import Config
+from .dsm import DynamicSafetyMargin
 from .robots import example_robot_data_dir, panda
 
-__all__ = ["Config", "Robot", "__version__", "example_robot_data_dir", "panda"]
+__all__ = ["Config", "DynamicSafetyMargin", "Robot", "Scene", "__version__", "example_robot_data_dir", "panda"]

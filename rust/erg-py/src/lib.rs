@@ -4,14 +4,19 @@
 //! turned into numpy arrays. Errors cross into Python at one point ([`error`]).
 
 mod arrays;
+mod collision;
+mod dsm;
 mod error;
 mod robot;
+mod scene;
 
 use pyo3::prelude::*;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<robot::Robot>()?;
+    m.add_class::<scene::Scene>()?;
+    m.add_class::<dsm::Dsm>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

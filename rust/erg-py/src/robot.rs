@@ -8,8 +8,11 @@ use erg_core::algorithms as alg;
 use erg_core::{Data, Model};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
 
 use crate::arrays::{matrix, to_array1, to_array2, vector};
+use crate::collision::{RobotCollision, RobotParts};
+use crate::scene::Scene;
 use crate::error::{invalid, Result};
 
 /// A robot arm: a fixed kinematic and inertial model plus the workspace its
@@ -19,12 +22,17 @@ pub struct Robot {
     pub(crate) model: Arc<Model>,
     pub(crate) data: Data,
     pub(crate) srdf: Option<PathBuf>,
+    pub(crate) collision: RobotCollision,
 }
 
 impl Robot {
     pub(crate) fn new(model: Model, srdf: Option<PathBuf>) -> Self {
         let data = Data::new(&model);
-        Robot { model: Arc::new(model), data, srdf }
+        Robot { model: Arc::new(model), data, srdf, collision: RobotCollision::default() }
+    }
+
+    fn parts(&mut self) -> RobotParts<'_> {
+        RobotParts { model: &self.model, data: &mut self.data, srdf: self.srdf.as_deref(), collision: &mut self.collision }
     }
 
     fn frame(&self, frame: Option<&str>) -> Result<usize> {
@@ -232,5 +240,55 @@ impl Robot {
 
     fn __repr__(&self) -> String {
         format!("Robot('{}', nq={}, ee_frame='{}')", self.model.name, self.model.nq(), self.ee_frame())
+    }
+
+    // ---- Collision geometry and distances (rust/erg-py/src/collision.rs) ----------
+
+    /// Every robot–obstacle pair (walls included) and every self pair at `q`, as a dict
+    /// of arrays over the P pairs: `kind` (0 obstacle, 1 self), `shape` (robot shape
+    /// index), `link` (its link names), `other` (obstacle id, or the other shape's
+    /// index), `distance` (P,) signed, `point_robot`, `point_other`, `normal` (P, 3)
+    /// (unit, from the other object towards the robot shape) and `gradient` (P, nq).
+    #[pyo3(signature = (q, scene=None))]
+    fn distances<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, scene: Option<PyRef<'py, Scene>>) -> Result<Bound<'py, PyDict>> {
+        self.parts().distances(py, q, scene.as_deref().map(|s| &s.inner))
+    }
+
+    /// The smallest signed distance over the robot–obstacle pairs (walls included);
+    /// `inf` for an empty scene.
+    fn min_distance(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, scene: PyRef<'_, Scene>) -> Result<f64> {
+        let m = self.parts().minima(py, q, Some(&scene.inner))?;
+        Ok(m.obstacles.min(m.humans))
+    }
+
+    /// The smallest signed distance over the self-collision pairs.
+    fn min_self_distance(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>) -> Result<f64> {
+        Ok(self.parts().minima(py, q, None)?.self_collision)
+    }
+
+    /// Collision shape names, `"{link}/{k}"`.
+    #[getter]
+    fn shape_names(&mut self) -> Result<Vec<String>> {
+        Ok(self.parts().geometry()?.shapes.iter().map(|s| s.name.clone()).collect())
+    }
+
+    /// The URDF link of each collision shape.
+    #[getter]
+    fn shape_links(&mut self) -> Result<Vec<String>> {
+        Ok(self.parts().geometry()?.shapes.iter().map(|s| s.link.clone()).collect())
+    }
+
+    /// The collision shapes as dicts: name, link, frame (local coordinates are in that
+    /// link's frame), kind, radius, and p0/p1 (sphere, capsule, cylinder) or
+    /// pose/half_extents (box).
+    #[getter]
+    fn shapes<'py>(&mut self, py: Python<'py>) -> Result<Bound<'py, PyList>> {
+        self.parts().shapes(py)
+    }
+
+    /// Self-collision pairs `(a, b)` of shape indices.
+    #[getter]
+    fn self_pairs(&mut self) -> Result<Vec<(usize, usize)>> {
+        Ok(self.parts().geometry()?.self_pairs.clone())
     }
 }
