@@ -283,7 +283,11 @@ def _fix_sphere_cylinder_penetration(shape1, tf1, shape2, tf2, d):
 def make_distance_request():
     req = coal.DistanceRequest()
     req.enable_signed_distance = True
-    req.gjk_tolerance = 1e-9
+    # GJK's tolerance bounds the distance error on curved shapes: at 1e-9 a capsule–cylinder
+    # distance came out 2.6e-10 m long (checked against a brute-force segment–cylinder
+    # minimisation); at 1e-12 it is within 1e-12 m. Tighter, GJK sometimes fails outright
+    # (returns -DBL_MAX), and EPA fails already at 1e-13.
+    req.gjk_tolerance = 1e-12
     req.epa_tolerance = 1e-9
     return req
 
@@ -348,7 +352,12 @@ class ReferenceDSM:
     One pinocchio Data, one GeometryData and one coal request/result are reused throughout.
     """
 
-    def __init__(self, model=None, geom_model=None, ee_frame_id=None, srdf_path=None):
+    def __init__(self, model=None, geom_model=None, ee_frame_id=None, srdf_path=None,
+                 exact_capsules=False):
+        """``exact_capsules``: model each robot shape as one coal.Capsule between its two end
+        sphere centres (DESIGN.md §8: "capsules from cylinder + end spheres") instead of the
+        union of the URDF's three pieces, which differ where a URDF rounds its angles
+        (panda_hand's cylinder ends sit 6.4e-5 m off its spheres)."""
         if model is None:
             model, geom_model, ee_frame_id = panda_model()
             srdf_path = panda_paths()[1]
@@ -360,6 +369,12 @@ class ReferenceDSM:
         self.shapes = robot_shapes(model, geom_model)
         self.self_pairs = self_collision_pairs(model, self.shapes, srdf_path)
         self.piece_geoms = [go.geometry for go in geom_model.geometryObjects]
+        self.exact_capsules = exact_capsules
+        self.capsules = [
+            (coal.Capsule(sh.radius, float(np.linalg.norm(sh.p1 - sh.p0))),
+             pin.SE3(_frame_z_along(sh.p1 - sh.p0), 0.5 * (sh.p0 + sh.p1)))
+            for sh in self.shapes
+        ]
         self.req = make_distance_request()
         self.res = coal.DistanceResult()
         self.q_min = model.lowerPositionLimit.copy()
@@ -372,6 +387,8 @@ class ReferenceDSM:
     def signed_distance(self, shape1, tf1, shape2, tf2):
         self.res.clear()
         d = coal.distance(shape1, tf1, shape2, tf2, self.req, self.res)
+        if not d > -1e3:
+            raise RuntimeError("coal failed on a distance query")
         if d < 0.0:
             d = _fix_sphere_cylinder_penetration(shape1, tf1, shape2, tf2, d)
         return d
@@ -382,11 +399,25 @@ class ReferenceDSM:
         pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data)
         return [coal.Transform3s(M.rotation, M.translation) for M in self.geom_data.oMg]
 
+    def capsule_transforms(self):
+        """World placements of the exact capsules, after ``piece_transforms``."""
+        out = []
+        for sh, (_, local) in zip(self.shapes, self.capsules):
+            m = self.data.oMi[sh.joint] * local
+            out.append(coal.Transform3s(m.rotation, m.translation))
+        return out
+
     def shape_obstacle_distance(self, shape, tfs, ob):
+        if self.exact_capsules:
+            i = self.shapes.index(shape)
+            return self.signed_distance(self.capsules[i][0], tfs[i], ob.shape, ob.tf)
         return min(self.signed_distance(self.piece_geoms[p], tfs[p], ob.shape, ob.tf)
                    for p in shape.pieces)
 
     def shape_shape_distance(self, sa, sb, tfs):
+        if self.exact_capsules:
+            a, b = self.shapes.index(sa), self.shapes.index(sb)
+            return self.signed_distance(self.capsules[a][0], tfs[a], self.capsules[b][0], tfs[b])
         return min(self.signed_distance(self.piece_geoms[pa], tfs[pa], self.piece_geoms[pb],
                                         tfs[pb])
                    for pa in sa.pieces for pb in sb.pieces)
@@ -476,6 +507,8 @@ class ReferenceDSM:
             lin[k] = np.linalg.norm(twist[:3])
             ang[k] = np.linalg.norm(twist[3:])
             tfs = self.piece_transforms(qk)
+            if self.exact_capsules:
+                tfs = self.capsule_transforms()
             for j, (s, ob) in enumerate(pairs):
                 d_obs[k, j] = self.shape_obstacle_distance(self.shapes[s], tfs, ob)
             for j, (a, b) in enumerate(self.self_pairs):

@@ -1,0 +1,174 @@
+"""The Rust dynamic safety margin against the pure-Python reference of DESIGN.md §4
+(Pinocchio for the dynamics, coal for the distances)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import erg
+from erg import benchmark
+from reference_dsm import ReferenceDSM
+
+N_CASES = 100
+RTOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return erg.panda()
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return ReferenceDSM(exact_capsules=True)
+
+
+def config(**tables):
+    base = {"terminal": {"energy_max": 2.0}}
+    base.update(tables)
+    return erg.Config().updated(base)
+
+
+def random_case(robot, rng, spread=0.4):
+    q = np.clip(np.array(benchmark.Q_START) + rng.uniform(-spread, spread, 7), robot.q_min + 0.05, robot.q_max - 0.05)
+    dq = rng.uniform(-0.6, 0.6, 7)
+    q_v = np.clip(q + rng.uniform(-0.25, 0.25, 7), robot.q_min, robot.q_max)
+    return q, dq, q_v
+
+
+def assert_same(info, ref):
+    for c, v in ref["classes"].items():
+        got = info["classes"][c]
+        if math.isinf(v):
+            assert got == v, c
+        else:
+            assert abs(got - v) <= RTOL * max(abs(v), 1.0), f"{c}: {got!r} vs {v!r}"
+    assert abs(info["delta"] - ref["delta"]) <= RTOL * max(ref["delta"], 1.0)
+    assert info["limiting_class"] == ref["limiting_class"]
+    assert info["limiting_sample"] == ref["limiting_sample"]
+
+
+def scene_and_obstacles(which):
+    scene = erg.Scene()
+    obstacles = [] if which == "empty" else [dict(o, group="obstacles") for o in benchmark.OBSTACLES]
+    benchmark.populate(scene, obstacles)
+    return scene, obstacles
+
+
+@pytest.mark.parametrize("which", ["empty", "benchmark"])
+def test_exact_mode_equals_reference(robot, reference, which):
+    scene, obstacles = scene_and_obstacles(which)
+    cfg = config()
+    dsm = erg.DynamicSafetyMargin(robot, scene, cfg)
+    rng = np.random.default_rng(11 if which == "empty" else 12)
+    limiting = set()
+    for _ in range(N_CASES):
+        q, dq, q_v = random_case(robot, rng)
+        dsm.evaluate(q, dq, q_v)
+        ref = reference.evaluate(q, dq, q_v, obstacles, cfg)
+        assert_same(dsm.info, ref)
+        limiting.add(ref["limiting_class"])
+    # the cases exercise several classes, not one
+    assert len(limiting) >= 3, limiting
+
+
+def test_limiting_pair_is_named(robot, reference):
+    scene, obstacles = scene_and_obstacles("benchmark")
+    cfg = config(obstacles={"kappa": 0.01})  # make obstacles limit
+    dsm = erg.DynamicSafetyMargin(robot, scene, cfg)
+    q = np.array(benchmark.Q_START)
+    dsm.evaluate(q, np.zeros(7), q)
+    ref = reference.evaluate(q, np.zeros(7), q, obstacles, cfg)
+    assert dsm.info["limiting_class"] == ref["limiting_class"] == "obstacles"
+    pair = dsm.info["limiting_pair"]
+    ref_shape, ref_obstacle = ref["limiting_pair"]
+    assert pair["kind"] == "obstacle"
+    assert pair["link"] == ref_shape.split("[")[0]
+    assert benchmark.OBSTACLES[pair["obstacle"]]["name"] == ref_obstacle
+
+
+def test_prediction_equals_pinocchio_rollout(robot, reference):
+    cfg = config()
+    dsm = erg.DynamicSafetyMargin(robot, None, cfg)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q, dq, q_v = random_case(robot, rng)
+        t, Q, DQ, TAU = dsm.predict(q, dq, q_v)
+        T, Qr, DQr, TAUr = reference.rollout(q, dq, q_v, cfg.gains.kp, cfg.gains.kd, cfg.prediction.horizon, cfg.prediction.dt)
+        assert t.shape == (501,) and Q.shape == DQ.shape == TAU.shape == (501, 7)
+        np.testing.assert_allclose(t, T, rtol=0, atol=1e-15)
+        for a, b in ((Q, Qr), (DQ, DQr), (TAU, TAUr)):
+            assert np.max(np.abs(a - b)) <= RTOL * max(np.max(np.abs(b)), 1.0)
+
+
+def test_fast_never_above_exact(robot):
+    scene, _ = scene_and_obstacles("benchmark")
+    exact = erg.DynamicSafetyMargin(robot, scene, config())
+    fast = erg.DynamicSafetyMargin(robot, scene, config(prediction={"mode": "fast", "distance_stride": 10}))
+    rng = np.random.default_rng(9)
+    positive = 0
+    for _ in range(1000):
+        q, dq, q_v = random_case(robot, rng, spread=0.6)
+        dq *= 0.1
+        q_v = q + 0.2 * (q_v - q)
+        e, f = exact.evaluate(q, dq, q_v), fast.evaluate(q, dq, q_v)
+        assert f <= e
+        for c in ("obstacles", "self_collision"):
+            assert fast.info["classes"][c] <= exact.info["classes"][c]
+        for c in ("torque", "joint_position", "joint_speed", "ee_linear_speed", "terminal"):
+            assert fast.info["classes"][c] == exact.info["classes"][c]
+        positive += e > 0
+    assert positive > 100  # the comparison is not all zeros
+
+
+def test_human_approach_speed_shrinks_margin(robot):
+    scene, _ = scene_and_obstacles("benchmark")
+    q = np.array(benchmark.Q_START)
+    slow = erg.DynamicSafetyMargin(robot, scene, config(obstacles={"kappa": 0.01}))
+    still = slow.evaluate(q, np.zeros(7), q)
+    moving = erg.DynamicSafetyMargin(robot, scene, config(obstacles={"kappa": 0.01}, humans={"approach_speed": 1.6}))
+    moving.evaluate(q, np.zeros(7), q)
+    assert moving.info["classes"]["obstacles"] == slow.info["classes"]["obstacles"]
+    assert still > 0
+
+
+def test_auto_energy_threshold_is_sound(robot):
+    """Configurations inside the sublevel set {E ≤ E_max} respect joint ranges and obstacles."""
+    scene, _ = scene_and_obstacles("benchmark")
+    cfg = erg.Config()  # energy_max = "auto"
+    dsm = erg.DynamicSafetyMargin(robot, scene, cfg)
+    kp = cfg.gains.kp
+    rng = np.random.default_rng(3)
+    q_v = np.array(benchmark.Q_START)
+    dsm.evaluate(q_v, np.zeros(7), q_v)
+    e_max = dsm.info["energy_max"]
+    assert 0 < e_max < math.inf
+    assert dsm.info["energy_terminal"] == 0.0
+    for _ in range(2000):
+        e = rng.normal(size=7)
+        e *= math.sqrt(2 * e_max / (e @ (kp * e))) * rng.uniform(0, 1)  # ½ eᵀ K e ≤ E_max
+        q = q_v - e
+        assert np.all(q >= robot.q_min + cfg.joint_position.delta - 1e-12)
+        assert np.all(q <= robot.q_max - cfg.joint_position.delta + 1e-12)
+        assert robot.min_distance(q, scene) >= cfg.obstacles.delta - 1e-9
+        assert robot.min_self_distance(q) >= cfg.self_collision.delta - 1e-9
+
+
+def test_bad_input_leaves_no_trace(robot):
+    dsm = erg.DynamicSafetyMargin(robot, None, config())
+    q = np.array(benchmark.Q_START)
+    good = dsm.evaluate(q, np.zeros(7), q)
+    info = dsm.info
+    for bad in (np.zeros(6), np.full(7, np.nan), "x"):
+        with pytest.raises(ValueError):
+            dsm.evaluate(bad, np.zeros(7), q)
+        with pytest.raises(ValueError):
+            dsm.evaluate(q, np.zeros(7), bad)
+    assert dsm.info is info
+    assert dsm.evaluate(q, np.zeros(7), q) == good
+
+
+def test_config_mismatch_is_refused(robot):
+    with pytest.raises(ValueError, match="kp"):
+        erg.DynamicSafetyMargin(robot, None, erg.Config(gains={"kp": [1.0] * 6, "kd": [1.0] * 6}))
