@@ -3,6 +3,7 @@
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use parry3d_f64::query::epa::EPA;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
+use parry3d_f64::query::{PointProjection, PointQuery};
 use parry3d_f64::shape::{Cuboid, Cylinder, Segment};
 
 use super::primitive::{Core, HalfSpace, Rounded};
@@ -181,38 +182,79 @@ const CORE_CONTACT: f64 = 1e-9;
 
 /// Closest points of a segment and a box or cylinder core, if they are apart.
 ///
-/// `g(s) = dist(a + s (b − a), core)` is convex and C¹ while the segment stays out of
-/// the core, with `g'(s) = (b − a)·n(s)`: Illinois regula falsi on `g'` over `[0, 1]`
-/// with exact point projections (parry's `PointQuery`), starting from the end points.
+/// Works in the core's frame. The start is the segment point closest to the
+/// cylinder's axis (exact whenever the contact is on the curved side) or to the box
+/// centre; see [`minimise_along_segment`].
 ///
 /// # Returns
-/// `(point on segment, point on core, distance)`, or `None` if the segment meets
-/// (or comes within [`CORE_CONTACT`] of) the core.
+/// `(point on segment, point on core, distance)` in world coordinates, or `None` if
+/// the segment meets (or comes within [`CORE_CONTACT`] of) the core.
 fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
-    let (a, d) = (seg.a.coords, seg.b - seg.a);
+    let (iso, a, b) = match core {
+        Core::Box(iso, _) | Core::Cylinder(iso, _) => {
+            (iso, iso.inverse_transform_point(&seg.a).coords, iso.inverse_transform_point(&seg.b).coords)
+        }
+        Core::Segment(_) => unreachable!("segment pairs are closed-form"),
+    };
+    let d = b - a;
+    let along = |p: Vector3<f64>| if d.norm_squared() > 0.0 { (p - a).dot(&d) / d.norm_squared() } else { 0.0 };
+    let (p, q, dist) = match core {
+        Core::Cylinder(_, c) => {
+            let h = Vector3::new(0.0, c.half_height, 0.0);
+            let start = along(closest_points_segment_segment(&a, &b, &-h, &h).0);
+            minimise_along_segment(&a, &d, start, |x| c.project_local_point(&Point3::from(*x), true))?
+        }
+        Core::Box(_, c) => minimise_along_segment(&a, &d, along(Vector3::zeros()).clamp(0.0, 1.0), |x| {
+            c.project_local_point(&Point3::from(*x), true)
+        })?,
+        Core::Segment(_) => unreachable!("segment pairs are closed-form"),
+    };
+    Some((iso.transform_point(&Point3::from(p)).coords, iso.transform_point(&Point3::from(q)).coords, dist))
+}
+
+/// Minimises `g(s) = dist(a + s d, C)` over `s ∈ [0, 1]` for a convex `C` given by its
+/// exact point projection `project`.
+///
+/// `g` is convex and C¹ while the segment stays out of `C`, with
+/// `g'(s) = d·n(s)`: from `start`, the bracket on the sign of `g'` is closed by an end
+/// point, then Illinois regula falsi on `g'`.
+fn minimise_along_segment(
+    a: &Vector3<f64>,
+    d: &Vector3<f64>,
+    start: f64,
+    project: impl Fn(&Vector3<f64>) -> PointProjection,
+) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+    // (slope, point on segment, point on C, distance); None inside C
     let eval = |s: f64| -> Option<(f64, Vector3<f64>, Vector3<f64>, f64)> {
         let p = a + d * s;
-        let q = core.project_outside(&p)?;
+        let proj = project(&p);
+        let q = proj.point.coords;
         let dist = (p - q).norm();
-        (dist > CORE_CONTACT).then(|| (d.dot(&(p - q)) / dist, p, q, dist))
+        (!proj.is_inside && dist > CORE_CONTACT).then(|| (d.dot(&(p - q)) / dist, p, q, dist))
     };
-    let lo = eval(0.0)?;
-    if lo.0 >= 0.0 {
-        return Some((lo.1, lo.2, lo.3));
+    let flat = 1e-12 * d.norm();
+    let first = eval(start)?;
+    if first.0.abs() <= flat {
+        return Some((first.1, first.2, first.3));
     }
-    let hi = eval(1.0)?;
-    if hi.0 <= 0.0 {
-        return Some((hi.1, hi.2, hi.3));
+    // Close the bracket with the end point the slope points away from.
+    let end = if first.0 < 0.0 { 1.0 } else { 0.0 };
+    let other = eval(end)?;
+    if other.0 * first.0 > 0.0 {
+        return Some((other.1, other.2, other.3)); // monotone up to the end: minimum there
     }
-    let tol = 1e-13 / d.norm();
-    let (mut s_lo, mut f_lo, mut s_hi, mut f_hi) = (0.0, lo.0, 1.0, hi.0);
-    let mut best = if lo.3 < hi.3 { lo } else { hi };
+    let ((mut s_lo, mut f_lo), (mut s_hi, mut f_hi)) =
+        if first.0 < 0.0 { ((start, first.0), (end, other.0)) } else { ((end, other.0), (start, first.0)) };
+    let mut best = if first.3 < other.3 { first } else { other };
     let mut last_side = 0i8;
     for _ in 0..SEGMENT_CORE_ITERATIONS {
         let s = ((s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo)).clamp(s_lo, s_hi);
         let e = eval(s)?;
         if e.3 < best.3 {
             best = e;
+        }
+        if e.0.abs() <= flat || s_hi - s_lo <= 1e-14 {
+            break;
         }
         if e.0 < 0.0 {
             (s_lo, f_lo) = (s, e.0);
@@ -227,12 +269,9 @@ fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64
             }
             last_side = 1;
         }
-        if s_hi - s_lo <= tol || e.0 == 0.0 {
-            break;
-        }
     }
     Some((best.1, best.2, best.3))
 }
 
-/// Iteration cap of [`segment_core`] (convergence is superlinear: ~5 are typical).
+/// Iteration cap of [`minimise_along_segment`] (convergence is superlinear).
 const SEGMENT_CORE_ITERATIONS: usize = 40;

@@ -1,7 +1,6 @@
 //! Convex solids as a core dilated by a radius, and half-spaces.
 
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Cuboid, Cylinder, Segment, SupportMap};
 
 use crate::spatial::Pose;
@@ -75,21 +74,6 @@ pub(crate) fn y_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
 }
 
 impl Core {
-    /// The point of the core closest to `p`, or `None` if `p` is inside the core
-    /// (a segment core counts as having no inside).
-    #[inline]
-    pub(crate) fn project_outside(&self, p: &Vector3<f64>) -> Option<Vector3<f64>> {
-        fn local(iso: &Isometry3<f64>, shape: &impl PointQuery, p: &Vector3<f64>) -> Option<Vector3<f64>> {
-            let proj = shape.project_local_point(&iso.inverse_transform_point(&Point3::from(*p)), true);
-            (!proj.is_inside).then(|| iso.transform_point(&proj.point).coords)
-        }
-        match self {
-            Core::Segment(s) => Some(s.project_local_point(&Point3::from(*p), true).point.coords),
-            Core::Box(iso, c) => local(iso, c, p),
-            Core::Cylinder(iso, c) => local(iso, c, p),
-        }
-    }
-
     /// The core as a parry support map and its pose (identity for a segment, whose
     /// end points are already world coordinates).
     #[inline]

@@ -37,3 +37,75 @@ pub fn panda() -> Model {
 
 /// The benchmark start configuration of DESIGN.md §8.
 pub const Q_START: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+
+/// The Panda's collision geometry with its SRDF self pairs.
+pub fn panda_geometry(model: &Model) -> erg_core::geometry::RobotGeometry {
+    erg_core::geometry::RobotGeometry::new(model, Some(&panda_paths().1)).expect("Panda geometry builds")
+}
+
+/// The benchmark scene of DESIGN.md §8 (as `erg.scenes.benchmark_scene()`, with the
+/// human in its own group): 4 walls and the floor, 2 spheres, 2 cylinders, the 8-shape
+/// human.
+pub fn benchmark_scene() -> erg_core::geometry::Scene {
+    use erg_core::geometry::{Group, ObstacleShape as S, Scene};
+    use nalgebra::Vector3;
+    let v = Vector3::new;
+    let mut scene = Scene::new();
+    let mut add = |shape, exempt: &[&str], group| {
+        scene.add(shape, 0.0, exempt.iter().map(|s| s.to_string()).collect(), group).unwrap();
+    };
+    for deg in [45.0f64, 135.0, 225.0, 315.0] {
+        let a = deg.to_radians();
+        add(S::Wall { normal: v(a.cos(), a.sin(), 0.0), offset: 0.6 }, &[], Group::Obstacle);
+    }
+    add(S::Wall { normal: v(0.0, 0.0, -1.0), offset: 0.0 }, &["panda_link0", "panda_link1"], Group::Obstacle);
+    add(S::Sphere { center: v(0.40, 0.30, 0.65), radius: 0.12 }, &[], Group::Obstacle);
+    add(S::Sphere { center: v(-0.30, -0.35, 0.50), radius: 0.10 }, &[], Group::Obstacle);
+    add(S::Cylinder { p0: v(0.45, -0.35, 0.0), p1: v(0.45, -0.35, 0.40), radius: 0.08 }, &[], Group::Obstacle);
+    add(S::Cylinder { p0: v(-0.10, 0.50, 0.0), p1: v(-0.10, 0.50, 0.90), radius: 0.06 }, &[], Group::Obstacle);
+    add(S::Sphere { center: v(0.9, 0.0, 1.65), radius: 0.12 }, &[], Group::Human);
+    add(S::Capsule { p0: v(0.9, 0.0, 1.0), p1: v(0.9, 0.0, 1.45), radius: 0.18 }, &[], Group::Human);
+    for side in [1.0, -1.0] {
+        add(S::Capsule { p0: v(0.9, 0.2 * side, 1.45), p1: v(0.85, 0.3 * side, 1.2), radius: 0.05 }, &[], Group::Human);
+        add(S::Capsule { p0: v(0.85, 0.3 * side, 1.2), p1: v(0.78, 0.3 * side, 1.02), radius: 0.05 }, &[], Group::Human);
+        add(S::Sphere { center: v(0.75, 0.3 * side, 1.0), radius: 0.07 }, &[], Group::Human);
+    }
+    scene
+}
+
+/// DSM settings of the benchmark (DESIGN.md §8: T = 0.5 s, dt = 1 ms, all classes on),
+/// with `erg.Config()`'s Panda defaults.
+pub fn benchmark_settings(mode: erg_core::dsm::Mode) -> erg_core::dsm::DsmSettings {
+    use erg_core::dsm::{ClassGains, DsmSettings, EnergyMax};
+    let g = |kappa, delta| ClassGains { kappa, delta };
+    DsmSettings {
+        kp: vec![120.0, 120.0, 120.0, 100.0, 50.0, 45.0, 15.0],
+        kd: vec![8.0, 8.0, 8.0, 5.0, 2.0, 2.0, 1.0],
+        horizon: 0.5,
+        dt: 1e-3,
+        mode,
+        torque: g(0.2, 1.0),
+        joint_position: g(2.0, 0.05),
+        joint_speed: g(1.0, 0.1),
+        ee_linear: g(2.0, 0.05),
+        ee_angular: g(2.0, 0.1),
+        v_max: 1.7,
+        omega_max: 2.5,
+        obstacles: g(10.0, 0.01),
+        humans: g(3.0, 0.05),
+        human_speed: 0.0,
+        self_collision: g(20.0, 0.005),
+        terminal_kappa: 1.0,
+        energy_max: EnergyMax::Auto,
+    }
+}
+
+/// The benchmark state of DESIGN.md §8: `q = Q_START`, `q̇ = 0`, `q_v` 0.3 rad away on
+/// every joint, clipped to the joint ranges.
+pub fn benchmark_state(model: &Model) -> ([f64; 7], [f64; 7], [f64; 7]) {
+    let mut q_v = Q_START;
+    for (i, v) in q_v.iter_mut().enumerate() {
+        *v = (*v + 0.3).clamp(model.joints[i].q_min, model.joints[i].q_max);
+    }
+    (Q_START, [0.0; 7], q_v)
+}
