@@ -9,6 +9,7 @@ geometry and the dynamic-safety-margin rollout run in Rust (``erg._core``).
 from ._core import Robot, Scene, __version__
 from .config import Config
 from .dsm import DynamicSafetyMargin
+from .governor import Governor
 from .robots import example_robot_data_dir, panda
 
-__all__ = ["Config", "DynamicSafetyMargin", "Robot", "Scene", "__version__", "example_robot_data_dir", "panda"]
+__all__ = ["Config", "DynamicSafetyMargin", "Governor", "Robot", "Scene", "__version__", "example_robot_data_dir", "panda"]

@@ -1,0 +1,227 @@
+"""The Explicit Reference Governor: navigation field × dynamic safety margin (DESIGN.md §2).
+
+``q̇_v = Δ(q, q̇, q_v) · ρ(q_v, q_r)``, integrated once per control tick, feeding a PD+g
+controller ``τ = K_P (q_v − q) − K_D q̇ + g(q)`` with the same gains the DSM predicts with.
+A typical 1 kHz loop::
+
+    gov = erg.Governor(robot, scene, config)
+    gov.reset(q)
+    gov.set_target(q_r)                   # or gov.set_target_pose(pose)
+    while running:
+        q, dq = measure()
+        gov.step(q, dq, 1e-3)
+        send(gov.torque(q, dq))
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+
+from . import ik
+from .config import Config
+from .dsm import DynamicSafetyMargin
+from .navigation import NavigationField
+
+__all__ = ["Governor"]
+
+
+class Governor:
+    """Filters a target ``q_r`` into an applied reference ``q_v`` that the PD+g loop can
+    track without violating any constraint (torque, joint range, joint and end-effector
+    speed, obstacles, humans, self-collision).
+
+    Args:
+        robot: the controller's model, an ``erg.Robot``.
+        scene: an ``erg.Scene`` (read at every step, so obstacles may move), or None for
+            free space.
+        config: an ``erg.Config`` (default: Panda defaults); a copy is kept.
+
+    Attributes:
+        q_v: (nq,) applied reference, rad (a copy).
+        q_r: (nq,) target, rad (a copy).
+        info: details of the last :meth:`step`: ``delta`` (Δ, rad/s), ``rho`` (nq,),
+            ``rho_parts`` (attraction, joint_range, repulsion, circulation: (nq,) each),
+            ``classes`` (Δ_c per class), ``limiting_class``, ``limiting_sample``,
+            ``limiting_pair``, ``active_pairs``, ``min_distance`` (m, at q_v),
+            ``at_target``, ``compute_time`` (s, the whole step), ``dsm_time`` (s) and
+            ``dsm_share`` (its fraction of the step); and after :meth:`set_target_pose`,
+            ``ik`` (the :class:`erg.ik.IKResult`).
+        last_ik: the last :class:`erg.ik.IKResult`, or None.
+    """
+
+    def __init__(self, robot: Any, scene: Any = None, config: Config | None = None):
+        self.config = (config if config is not None else Config()).copy()
+        self.robot = robot
+        self.scene = scene
+        self.dsm = DynamicSafetyMargin(robot, scene, self.config)  # checks the gains fit
+        self.field = NavigationField(robot, scene, self.config)
+        self.nq = robot.nq
+        self._kp = np.array(self.config.gains.kp)
+        self._kd = np.array(self.config.gains.kd)
+        self._q_v = np.zeros(self.nq)
+        self._q_r = np.zeros(self.nq)
+        self._ready = False
+        self.last_ik: ik.IKResult | None = None
+        self.info: dict[str, Any] = {}
+
+    # -- state ------------------------------------------------------------------------
+
+    @property
+    def q_v(self) -> np.ndarray:
+        return self._q_v.copy()
+
+    @property
+    def q_r(self) -> np.ndarray:
+        return self._q_r.copy()
+
+    def _vector(self, x, name: str) -> np.ndarray:
+        """``x`` as a fresh finite float64 (nq,) array, or ValueError naming ``name``."""
+        try:
+            v = np.array(x, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be an array of {self.nq} numbers: {exc}") from None
+        if v.shape != (self.nq,):
+            raise ValueError(f"{name} must have shape ({self.nq},), got {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} contains NaN or infinite entries")
+        return v
+
+    def _require_reset(self) -> None:
+        if not self._ready:
+            raise RuntimeError("Governor.reset(q) must be called first")
+
+    def reset(self, q) -> None:
+        """Start from rest at ``q``: ``q_v = q_r = q``.
+
+        Args:
+            q: (nq,) measured configuration, rad.
+        """
+        q = self._vector(q, "q")
+        self._q_v, self._q_r = q, q.copy()
+        self._ready = True
+        self.info = {}
+
+    def set_target(self, q_r) -> None:
+        """Set the joint-space target. It need not be admissible: ``q_v`` then settles at
+        an admissible configuration near it.
+
+        Args:
+            q_r: (nq,) target, rad.
+        """
+        self._require_reset()
+        self._q_r = self._vector(q_r, "q_r")
+
+    def set_target_pose(self, pose, **ik_options) -> ik.IKResult:
+        """Set the target from an end-effector pose by kinematic inversion (DESIGN.md §5),
+        started from the current ``q_v`` and keeping ``navigation.delta_q`` from the joint
+        limits. Not a real-time call (a few ms).
+
+        Args:
+            pose: (4, 4) world pose of the end-effector frame (a rigid transform).
+            **ik_options: further keyword arguments of :func:`erg.ik.solve_ik`.
+
+        Returns:
+            The IK result (also in ``info["ik"]`` and :attr:`last_ik`). An unreachable
+            pose sets the closest configuration found as the target and warns.
+        """
+        self._require_reset()
+        pose = ik.validate_pose(pose)
+        result = ik.solve_ik(self.robot, pose, self._q_v, margin=self.config.navigation.delta_q, **ik_options)
+        self._q_r = result.q.copy()
+        self.last_ik = result
+        self.info["ik"] = result
+        if not result.reached:
+            warnings.warn(f"set_target_pose: {result.message}", RuntimeWarning, stacklevel=2)
+        return result
+
+    # -- the real-time calls -------------------------------------------------------------
+
+    def step(self, q, dq, dt: float) -> np.ndarray:
+        """One ERG update — THE real-time call, once per control tick.
+
+        Evaluates the navigation field ρ at ``q_v`` (one Rust call: ``robot.distances``)
+        and the dynamic safety margin Δ from the measured state (one Rust call, the GIL
+        released), then ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
+        capped so that ``q_v`` never passes ``q_r``: where it would, it lands on it.
+        Nothing else runs but small numpy temporaries.
+
+        Args:
+            q: (nq,) measured joint positions, rad.
+            dq: (nq,) measured joint velocities, rad/s.
+            dt: time since the last step, s, > 0 (the ERG period).
+
+        Returns:
+            (nq,) the new applied reference ``q_v`` (a copy).
+
+        Raises:
+            ValueError: on bad input (shape, NaN, dt <= 0); the state is unchanged. An
+                error raised by the DSM or the distance evaluation leaves ``q_v`` unchanged
+                too.
+        """
+        start = time.perf_counter()
+        self._require_reset()
+        q = self._vector(q, "q")
+        dq = self._vector(dq, "dq")
+        if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
+        q_v, q_r = self._q_v, self._q_r
+
+        nf = self.field.evaluate(q_v, q_r)
+        delta = self.dsm.evaluate(q, dq, q_v)
+        dsm_info = self.dsm.info
+
+        s = dt * delta
+        e = q_r - q_v
+        dist = float(np.sqrt(e @ e))
+        # ρ_att = e / max(‖e‖, η): the attraction moves q_v by s / max(‖e‖, η) of the way
+        # to q_r; at most all of it.
+        reach = min(s / max(dist, self.field.eta), 1.0)
+        self._q_v = q_v + reach * e + s * (nf.rho - nf.attraction)
+
+        elapsed = time.perf_counter() - start
+        self.info = {
+            "delta": delta,
+            "rho": nf.rho,
+            "rho_parts": {
+                "attraction": nf.attraction,
+                "joint_range": nf.joint_range,
+                "repulsion": nf.repulsion,
+                "circulation": nf.circulation,
+            },
+            "classes": dsm_info["classes"],
+            "limiting_class": dsm_info["limiting_class"],
+            "limiting_sample": dsm_info["limiting_sample"],
+            "limiting_pair": dsm_info["limiting_pair"],
+            "active_pairs": nf.active_pairs,
+            "min_distance": nf.min_distance,
+            "at_target": bool(np.array_equal(self._q_v, q_r)),
+            "compute_time": elapsed,
+            "dsm_time": dsm_info["compute_time"],
+            "dsm_share": dsm_info["compute_time"] / elapsed,
+        }
+        if self.last_ik is not None:
+            self.info["ik"] = self.last_ik
+        return self._q_v.copy()
+
+    def torque(self, q, dq) -> np.ndarray:
+        """PD+g on the current ``q_v``: ``K_P (q_v − q) − K_D q̇ + g(q)``, the gains of
+        ``config.gains`` (the ones the DSM predicts with). Real-time: one more Rust call
+        (``robot.gravity``), a third crossing per tick on top of :meth:`step`'s two.
+
+        Args:
+            q: (nq,) measured joint positions, rad.
+            dq: (nq,) measured joint velocities, rad/s.
+
+        Returns:
+            (nq,) commanded torques, N·m (not clipped: the DSM keeps them in range).
+        """
+        self._require_reset()
+        q = self._vector(q, "q")
+        dq = self._vector(dq, "dq")
+        return self._kp * (self._q_v - q) - self._kd * dq + self.robot.gravity(q)
