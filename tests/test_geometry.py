@@ -49,6 +49,15 @@ def shape_map(robot, ref):
     return out
 
 
+def coal_or_none(query, *args):
+    """A coal distance, or None where coal 3.0.3 fails (it returns -DBL_MAX on a few
+    cylinder–cylinder piece queries, apart or not; the reference raises)."""
+    try:
+        return query(*args)
+    except RuntimeError:
+        return None
+
+
 def random_qs(robot, n, seed):
     rng = np.random.default_rng(seed)
     return rng.uniform(robot.q_min, robot.q_max, size=(n, robot.nq))
@@ -106,7 +115,7 @@ def test_obstacle_and_self_distances_against_coal(robot, ref, shape_map):
     scene, ids = benchmark_scene()
     obstacles = {i: (ob, *obstacle_to_coal(ob)) for i, ob in zip(ids, benchmark.OBSTACLES)}
     worst = {"capsule": 0.0, "union": 0.0, "self": 0.0}
-    n_pen = n_apart = 0
+    n_pen = n_apart = n_coal_failed = 0
     for q in random_qs(robot, N_CONFIGS, 1):
         tfs = ref.piece_transforms(q)
         d = robot.distances(q, scene)
@@ -117,16 +126,20 @@ def test_obstacle_and_self_distances_against_coal(robot, ref, shape_map):
             if d["kind"][k] == 0:
                 ob, cshape, ctf = obstacles[d["other"][k]]
                 assert sa.link not in ob["exempt"]
-                union = ref.shape_obstacle_distance(sa, tfs, type("O", (), {"shape": cshape, "tf": ctf}))
+                union = coal_or_none(ref.shape_obstacle_distance, sa, tfs,
+                                        type("O", (), {"shape": cshape, "tf": ctf}))
                 ideal = ref.signed_distance(*caps[d["shape"][k]], cshape, ctf)
                 tol_union = ATOL + sa.misalignment
                 key = "union"
             else:
                 sb = shape_map[d["other"][k]]
-                union = ref.shape_shape_distance(sa, sb, tfs)
+                union = coal_or_none(ref.shape_shape_distance, sa, sb, tfs)
                 ideal = ref.signed_distance(*caps[d["shape"][k]], *caps[d["other"][k]])
                 tol_union = ATOL + sa.misalignment + sb.misalignment
                 key = "self"
+            if union is None:  # judge by the ideal capsule alone (another coal algorithm)
+                n_coal_failed += 1
+                union, tol_union = ideal, ATOL
             if union > 0.0:
                 n_apart += 1
                 assert abs(got - ideal) <= ATOL, (q, k, got, ideal)
@@ -139,8 +152,8 @@ def test_obstacle_and_self_distances_against_coal(robot, ref, shape_map):
                 n_pen += 1
                 assert got < 0.0, (q, k, got, union)
         assert np.allclose(np.linalg.norm(d["normal"], axis=1), 1.0)
-    assert n_pen > 100 and n_apart > 50_000
-    print(f"max |erg - coal| where apart: {worst}")
+    assert n_pen > 100 and n_apart > 50_000 and n_coal_failed < 20
+    print(f"max |erg - coal| where apart: {worst}; coal failures: {n_coal_failed}")
 
 
 def test_boxes_and_capsules_against_coal(robot, ref, shape_map):

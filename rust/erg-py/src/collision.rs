@@ -73,7 +73,7 @@ impl RobotParts<'_> {
 
     /// `robot.distances(q, scene)`: every pair, as a dict of numpy arrays.
     pub fn distances<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, scene: Option<&CoreScene>) -> Result<Bound<'py, PyDict>> {
-        self.with_kinematics(py, q, scene, |m, d, g, s, ws| distances(m, d, g, s, ws))?;
+        self.with_kinematics(py, q, scene, distances)?;
         let nq = self.model.nq();
         let (g, ws) = self.built()?;
         let pairs = ws.pairs();
