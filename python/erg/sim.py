@@ -1,0 +1,295 @@
+"""Closed-loop simulation: the arm under the governor, at 1 kHz.
+
+Each control tick of ``DT`` = 1 ms, at time ``t = k·DT``:
+
+1. the scripted references due by ``t`` are given to the governor (``set_target`` or
+   ``set_target_pose``: the kinematic inversion runs here, outside the timed part);
+2. every scripted obstacle is moved to its place at ``t`` (``scene.update``);
+3. the controller reads the measured state (noisy, delayed: ``Plant.measure``) and runs
+   ``gov.step`` then ``gov.torque`` — the timed part, what a real 1 kHz loop pays;
+4. the true state at ``t`` is logged with the commanded torque, and the plant
+   (``erg.plant.Plant``, Pinocchio, with the scenario's model mismatch) advances one
+   tick under it, clipped to the actuator limits.
+
+The metrics judge the true state and the commanded torque against the hard limits
+(not the governor's δ margins): a violation is a strict exceedance. Distances are erg's
+own evaluation (``robot.min_distance`` / ``min_self_distance``); the governor's tests
+cross-check them with coal.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .governor import Governor
+from .ik import _rotation_vector
+from .scenarios import Scenario
+
+__all__ = ["CLASSES", "DT", "SimResult", "simulate"]
+
+#: Control period, s (1 kHz).
+DT = 1e-3
+
+#: The constraint classes the metrics judge, with the unit of their margin.
+CLASSES = {
+    "torque": "N·m",
+    "joint_position": "rad",
+    "joint_speed": "rad/s",
+    "ee_linear_speed": "m/s",
+    "ee_angular_speed": "rad/s",
+    "obstacles": "m",
+    "self_collision": "m",
+}
+
+# Final stretch over which an "approximation" must stay inside its tolerance band, s.
+SETTLE_HOLD = 0.5
+
+
+@dataclass
+class SimResult:
+    """Outcome of :func:`simulate`.
+
+    Attributes:
+        scenario: what was run.
+        log: per-tick arrays (N ticks; see :func:`simulate`).
+        metrics: JSON-ready summary: ``classes`` (per class: unit, limit, worst margin
+            and when, violations and the first one), ``violations`` (total),
+            ``target`` (reached / settled and when), ``step_time`` (s), ``limiting``
+            (fraction of ticks each class limited Δ).
+    """
+
+    scenario: Scenario
+    log: dict[str, np.ndarray]
+    metrics: dict[str, Any]
+
+    @property
+    def violations(self) -> int:
+        """Total number of ticks with a violated hard limit, summed over the classes."""
+        return self.metrics["violations"]
+
+    def save(self, out_dir: str | Path) -> list[Path]:
+        """Write ``metrics.json`` and the full log ``log.npz`` to ``out_dir`` (created)."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        metrics = out / "metrics.json"
+        metrics.write_text(json.dumps(self.metrics, indent=2) + "\n", encoding="utf-8")
+        log = out / "log.npz"
+        np.savez_compressed(log, **self.log)
+        return [metrics, log]
+
+
+def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = None) -> SimResult:
+    """Run ``scenario`` for its duration at 1 kHz.
+
+    Args:
+        scenario: a loaded scenario (``erg.scenarios.load``).
+        progress: called as ``progress(ticks_done, ticks_total)`` about every 1 %.
+
+    Returns:
+        A :class:`SimResult`. Its ``log`` holds, for N ticks (n = number of joints):
+        ``t`` (N,) s; ``q``, ``dq`` (N, n) true state, rad, rad/s; ``q_v``, ``q_r``
+        (N, n) applied and target reference after the tick's step, rad; ``tau``,
+        ``tau_applied`` (N, n) commanded and (clipped) applied torque, N·m; ``delta``
+        (N,) Δ, rad/s; ``delta_classes`` (N, C) every Δ_c, in the order of
+        ``class_names`` (C,); ``limiting`` (N,) index into ``class_names`` of the class
+        that limited Δ; ``min_obstacle_distance``, ``min_self_distance`` (N,) m;
+        ``ee_position`` (N, 3) m; ``ee_linear_speed`` (N,) m/s; ``ee_angular_speed``
+        (N,) rad/s; ``step_time`` (N,) s, wall time of ``gov.step`` + ``gov.torque``.
+    """
+    robot = scenario.build_robot()
+    plant = scenario.build_plant()
+    scene, ids = scenario.build_scene()
+    moving = [(oid, ob) for oid, ob in zip(ids, scenario.obstacles) if ob.motion is not None]
+    gov = Governor(robot, scene, scenario.config)
+    plant.reset(scenario.initial_q)
+    gov.reset(scenario.initial_q)
+
+    n_ticks = int(round(scenario.duration / DT))
+    nq = robot.nq
+    log = {
+        "t": np.arange(n_ticks) * DT,
+        **{k: np.empty((n_ticks, nq)) for k in ("q", "dq", "q_v", "q_r", "tau", "tau_applied")},
+        **{k: np.empty(n_ticks) for k in ("delta", "min_obstacle_distance", "min_self_distance",
+                                          "ee_linear_speed", "ee_angular_speed", "step_time")},
+        "ee_position": np.empty((n_ticks, 3)),
+        "limiting": np.empty(n_ticks, dtype=np.int64),
+    }
+    class_names: list[str] = []
+    delta_classes: list[list[float]] = []
+    refs = list(scenario.references)
+    report_every = max(1, n_ticks // 100)
+
+    for k in range(n_ticks):
+        t = k * DT
+        # Half a tick of slack: a reference written at 1.0 s applies at tick 1000.
+        while refs and refs[0].time <= t + 0.5 * DT:
+            ref = refs.pop(0)
+            if ref.q is not None:
+                gov.set_target(ref.q)
+            else:
+                gov.set_target_pose(ref.pose)
+        for oid, ob in moving:
+            args = ob.scene_args(t)
+            scene.update(oid, **{name: args[name] for name in ob.motion.values})
+
+        q_m, dq_m = plant.measure()
+        t0 = time.perf_counter()
+        q_v = gov.step(q_m, dq_m, DT)
+        tau = gov.torque(q_m, dq_m)
+        log["step_time"][k] = time.perf_counter() - t0
+
+        q, dq = plant.state
+        info = gov.info
+        if not class_names:
+            class_names = list(info["classes"])
+        delta_classes.append([info["classes"][c] for c in class_names])
+        log["limiting"][k] = class_names.index(info["limiting_class"])
+        log["delta"][k] = info["delta"]
+        log["q"][k], log["dq"][k], log["q_v"][k], log["q_r"][k], log["tau"][k] = q, dq, q_v, gov.q_r, tau
+        log["min_obstacle_distance"][k] = robot.min_distance(q, scene)
+        log["min_self_distance"][k] = robot.min_self_distance(q)
+        log["ee_position"][k] = robot.frame_placement(q)[:3, 3]
+        twist = robot.frame_jacobian(q) @ dq
+        log["ee_linear_speed"][k] = np.linalg.norm(twist[:3])
+        log["ee_angular_speed"][k] = np.linalg.norm(twist[3:])
+
+        plant.step(tau)
+        log["tau_applied"][k] = plant.last_tau_applied
+        if progress is not None and ((k + 1) % report_every == 0 or k + 1 == n_ticks):
+            progress(k + 1, n_ticks)
+
+    log["delta_classes"] = np.array(delta_classes).reshape(n_ticks, len(class_names))
+    log["class_names"] = np.array(class_names)
+    return SimResult(scenario, log, _metrics(scenario, robot, log))
+
+
+# --------------------------------------------------------------------------
+# Metrics
+# --------------------------------------------------------------------------
+
+
+def _margins(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str, tuple[np.ndarray, str]]:
+    """Per class: the hard-limit margin at every tick (N,), in the class's unit
+    (negative: violated), and a description of the limit."""
+    tau, q, dq = log["tau"], log["q"], log["dq"]
+    ee = scenario.config.ee_speed
+    return {
+        "torque": (
+            np.minimum(robot.tau_max - tau, tau - robot.tau_min).min(axis=1),
+            "tau_min..tau_max (commanded torque)",
+        ),
+        "joint_position": (np.minimum(robot.q_max - q, q - robot.q_min).min(axis=1), "q_min..q_max"),
+        "joint_speed": ((robot.dq_max - np.abs(dq)).min(axis=1), "|dq| <= dq_max"),
+        "ee_linear_speed": (ee.v_max - log["ee_linear_speed"], f"v_max = {ee.v_max:g} m/s"),
+        "ee_angular_speed": (ee.omega_max - log["ee_angular_speed"], f"omega_max = {ee.omega_max:g} rad/s"),
+        "obstacles": (log["min_obstacle_distance"], "signed distance >= 0"),
+        "self_collision": (log["min_self_distance"], "signed distance >= 0"),
+    }
+
+
+def _target_errors(robot, q: np.ndarray, ref) -> np.ndarray:
+    """Error of the configurations ``q`` (N, n) to the reference: (N,) max joint error,
+    rad, for a joint target; (N, 2) [position error m, orientation error rad] for a
+    pose target."""
+    if ref.q is not None:
+        return np.abs(q - ref.q).max(axis=1)
+    out = np.empty((q.shape[0], 2))
+    for k in range(q.shape[0]):
+        T = robot.frame_placement(q[k])
+        out[k, 0] = np.linalg.norm(ref.pose[:3, 3] - T[:3, 3])
+        out[k, 1] = np.linalg.norm(_rotation_vector(ref.pose[:3, :3] @ T[:3, :3].T))
+    return out
+
+
+def _entered_for_good(inside: np.ndarray, t: np.ndarray) -> float | None:
+    """The time from which ``inside`` (N,) stays true to the end, or None."""
+    if inside.size == 0 or not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
+
+
+def _target_metrics(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Whether the expected target is reached (or, for "approximation", the arm settles
+    near it at an admissible configuration), and when, within the target's window:
+    from its time to the next reference's (or the end)."""
+    exp = scenario.expect
+    ref = scenario.references[exp.target]
+    t = log["t"]
+    end = scenario.references[exp.target + 1].time if exp.target + 1 < len(scenario.references) else np.inf
+    window = (t >= ref.time - 0.5 * DT) & (t < end - 0.5 * DT)
+    q, tw = log["q"][window], t[window]
+    out: dict[str, Any] = {
+        "outcome": exp.outcome,
+        "target": exp.target,
+        "kind": "q" if ref.q is not None else "pose",
+        "time_set": ref.time,
+    }
+    if tw.size == 0:  # the run ended before the target was set
+        out.update(reached=False, reached_time=None, error=None, met=False)
+        return out
+
+    errors = _target_errors(robot, q, ref)
+    if ref.q is not None:
+        inside = errors <= exp.tolerance
+        out["error"] = float(errors[-1])
+        out["tolerance"] = exp.tolerance
+    else:
+        inside = (errors[:, 0] <= exp.position_tolerance) & (errors[:, 1] <= exp.orientation_tolerance)
+        out["error"] = {"position": float(errors[-1, 0]), "orientation": float(errors[-1, 1])}
+        out["tolerance"] = {"position": exp.position_tolerance, "orientation": exp.orientation_tolerance}
+    out["reached_time"] = _entered_for_good(inside, tw)
+    out["reached"] = out["reached_time"] is not None
+    if exp.outcome == "reach":
+        out["met"] = out["reached"]
+        return out
+    # Approximation: the arm comes to rest (within the tolerance band around where it
+    # ends) for the last SETTLE_HOLD s, away from the inadmissible target.
+    band = np.abs(q - q[-1]).max(axis=1) <= exp.tolerance
+    settled = _entered_for_good(band, tw)
+    out["settled_time"] = settled
+    out["settled"] = settled is not None and tw[-1] - settled >= SETTLE_HOLD - DT
+    out["met"] = out["settled"] and not out["reached"]
+    return out
+
+
+def _metrics(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str, Any]:
+    t = log["t"]
+    classes = {}
+    for name, (margin, limit) in _margins(scenario, robot, log).items():
+        k = int(np.argmin(margin))
+        bad = np.flatnonzero(margin < 0.0)
+        # An empty scene has no obstacle margin at all (inf): reported as None.
+        finite = bool(np.isfinite(margin[k]))
+        classes[name] = {
+            "unit": CLASSES[name],
+            "limit": limit,
+            "worst_margin": float(margin[k]) if finite else None,
+            "worst_time": float(t[k]) if finite else None,
+            "violations": int(bad.size),
+            "first_violation": float(t[bad[0]]) if bad.size else None,
+        }
+    names = list(log["class_names"])
+    counts = np.bincount(log["limiting"], minlength=len(names)) / max(t.size, 1)
+    step = log["step_time"]
+    return {
+        "scenario": scenario.name,
+        "source": str(scenario.source),
+        "duration": scenario.duration,
+        "ticks": int(t.size),
+        "classes": classes,
+        "violations": sum(c["violations"] for c in classes.values()),
+        "target": _target_metrics(scenario, robot, log),
+        "step_time": {
+            "median": float(np.median(step)),
+            "p99": float(np.percentile(step, 99)),
+            "max": float(step.max()),
+        },
+        "limiting": {name: float(c) for name, c in zip(names, counts) if c > 0},
+    }
