@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from erg.config import Config, GainsConfig, TorqueConfig
 
 PANDA_KP = [120, 120, 120, 100, 50, 45, 15]
-PANDA_KD = [8, 8, 8, 5, 2, 2, 1]
+PANDA_KD = [20, 30, 20, 20, 3, 3, 1]
 
 ALL_KEYS = {
     "gains": {"kp", "kd"},
@@ -118,7 +118,7 @@ def test_default_kappas_give_order_one_speed():
         "obstacles": 0.1,  # m
         "self_collision": 0.05,  # m
         "humans": 0.3,  # m
-        "terminal": 1.0,  # J
+        "terminal": 0.02,  # J, of the ~0.07 J automatic threshold at the Panda's ready pose
     }
     for table, margin in comfortable.items():
         speed = getattr(c, table).kappa * margin

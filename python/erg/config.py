@@ -298,10 +298,19 @@ class _Table:
             )
 
 
-# Defaults of the gains: the usual joint-impedance gains for the Panda (Franka
-# example controllers / literature): stiff proximal joints, soft wrist.
+# Defaults of the gains: the usual joint-impedance stiffness for the Panda
+# (Franka example controllers / literature): stiff proximal joints, soft wrist.
 _PANDA_KP = (120.0, 120.0, 120.0, 100.0, 50.0, 45.0, 15.0)  # N·m/rad
-_PANDA_KD = (8.0, 8.0, 8.0, 5.0, 2.0, 2.0, 1.0)  # N·m·s/rad
+# Damping about critical, kd_i ≈ 2 √(kp_i M_ii) with M_ii the ready pose's joint
+# inertias (0.53, 1.55, 0.98, 0.96, 0.043, 0.054, 0.0067 kg·m²); joint 7 is
+# already over-damped at 1 and cannot take more. Why not lighter: the DSM predicts
+# with the controller's model, so an unmodelled payload leaves a static error
+# whose predicted transient must have died out by the end of the horizon for the
+# terminal condition (E_N ≤ E_max ≈ 0.1 J) to let the reference move; with the
+# literature's ζ ≈ 0.3 a 1 kg payload keeps E_N above E_max at rest and the arm
+# stalls. Why not heavier: symplectic Euler at 1 ms needs dt·λ(M⁻¹K_D) < 2 on
+# every mode; these give at most 1.4 over random configurations.
+_PANDA_KD = (20.0, 30.0, 20.0, 20.0, 3.0, 3.0, 1.0)  # N·m·s/rad
 
 
 @dataclass(eq=False)
@@ -315,8 +324,8 @@ class GainsConfig(_Table):
     _table: ClassVar[str] = "gains"
     _checks: ClassVar[dict[str, Any]] = {"kp": _gain_array, "kd": _gain_array}
 
-    # Panda literature gains (see _PANDA_KP / _PANDA_KD): well damped, stable
-    # with gravity compensation, and gentle enough for torque limits of 87/12 N·m.
+    # See _PANDA_KP / _PANDA_KD: literature stiffness, gentle enough for torque
+    # limits of 87/12 N·m, with about critical damping.
     kp: np.ndarray = field(default_factory=lambda: np.array(_PANDA_KP))
     kd: np.ndarray = field(default_factory=lambda: np.array(_PANDA_KD))
 
@@ -405,10 +414,12 @@ class TerminalConfig(_Table):
     _table: ClassVar[str] = "terminal"
     _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "energy_max": _energy}
 
-    # Typical Lyapunov thresholds are O(1) J (e.g. ½·15·0.5² ≈ 1.9 J for the
-    # wrist joint 0.5 rad from its limit), so 1 rad/(J·s) gives Δ ≈ 1 rad/s
-    # with about 1 J of energy headroom.
-    kappa: float = 1.0
+    # The automatic threshold on the Panda is small: 0.07–0.1 J at the ready pose,
+    # bounded by the self-collision pairs ((d − δ)² / (8 Σ r²/K_P), d ≈ 0.17 m),
+    # and below 0.01 J where links are 5 cm apart. 50 rad/(J·s) gives Δ ≈ 1 rad/s
+    # with 0.02 J of headroom and still ~0.3 rad/s in those folded postures; with
+    # 1 rad/(J·s) the reference would crawl at a few centiradians per second.
+    kappa: float = 50.0
     # "auto": the threshold adapts to q_v and to the scene instead of a fixed
     # guess that is either too small (stalls) or too large (not invariant).
     energy_max: Union[float, str] = "auto"
