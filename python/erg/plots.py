@@ -36,9 +36,10 @@ _MARGIN = dict(color="tab:orange", linestyle=":", linewidth=1.0)
 SNAPSHOTS = 4
 
 
-def _per_joint(t, series, lower, upper, title: str, ylabel: str, extra=()):
-    """One subplot per joint: ``series`` (N, n) against the limits ``lower``/``upper``
-    (n,); ``extra`` are further (label, (N, n) array, line style) to overlay."""
+def _per_joint(t, series, lower, upper, title: str, ylabel: str, label: str = "", extra=()):
+    """One subplot per joint: ``series`` (N, n), named ``label``, against the limits
+    ``lower``/``upper`` (n,); ``extra`` are further (label, (N, n) array, line style)
+    to overlay."""
     n = series.shape[1]
     rows = (n + 1) // 2
     fig, axes = plt.subplots(rows, 2, figsize=(11, 2.0 * rows), sharex=True, squeeze=False)
@@ -47,8 +48,8 @@ def _per_joint(t, series, lower, upper, title: str, ylabel: str, extra=()):
             ax.axis("off")
             continue
         ax.plot(t, series[:, j], label=label if extra else None, linewidth=1.2)
-        for label, values, style in extra:
-            ax.plot(t, values[:, j], style, label=label, linewidth=1.0)
+        for name, values, style in extra:
+            ax.plot(t, values[:, j], style, label=name, linewidth=1.0)
         ax.axhline(lower[j], **_LIMIT)
         ax.axhline(upper[j], label="limit", **_LIMIT)
         ax.set_ylabel(f"j{j + 1} ({ylabel})")
@@ -65,7 +66,7 @@ def plot_joint_positions(result, robot):
     """Joint positions q with the applied and target references and the joint ranges."""
     log = result.log
     return _per_joint(
-        log["t"], log["q"], robot.q_min, robot.q_max, "joint positions", "rad",
+        log["t"], log["q"], robot.q_min, robot.q_max, "joint positions", "rad", label="q",
         extra=(("q_v (applied)", log["q_v"], "--"), ("q_r (target)", log["q_r"], ":")),
     )
 
@@ -74,7 +75,7 @@ def plot_torques(result, robot):
     """Commanded torques (the ones judged) and the applied (clipped) ones, with limits."""
     log = result.log
     return _per_joint(
-        log["t"], log["tau"], robot.tau_min, robot.tau_max, "joint torques (commanded)", "N·m",
+        log["t"], log["tau"], robot.tau_min, robot.tau_max, "joint torques", "N·m", label="commanded",
         extra=(("applied (clipped)", log["tau_applied"], ":"),),
     )
 
