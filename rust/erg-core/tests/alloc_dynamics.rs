@@ -2,28 +2,11 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use erg_core::algorithms as alg;
 use erg_core::Data;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: common::counting::Counting = common::counting::Counting;
 
 #[test]
 fn dynamics_do_not_allocate() {
@@ -33,7 +16,7 @@ fn dynamics_do_not_allocate() {
     let dq = [0.1, -0.2, 0.3, -0.1, 0.2, -0.3, 0.4];
     let tau = [1.0, -2.0, 0.5, 3.0, 0.1, -0.2, 0.05];
     let ee = model.ee_frame;
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = common::counting::allocations();
     for _ in 0..100 {
         alg::gravity(&model, &mut data, &q).unwrap();
         alg::rnea(&model, &mut data, &q, &dq, &tau).unwrap();
@@ -44,5 +27,5 @@ fn dynamics_do_not_allocate() {
         alg::frame_placement(&model, &data, ee).unwrap();
         alg::frame_jacobian(&model, &mut data, ee).unwrap();
     }
-    assert_eq!(ALLOCATIONS.load(Ordering::Relaxed) - before, 0);
+    assert_eq!(common::counting::allocations() - before, 0);
 }

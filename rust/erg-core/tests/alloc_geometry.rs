@@ -2,30 +2,13 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use erg_core::algorithms::forward_kinematics;
 use erg_core::geometry::{distances, min_distances, DistanceWorkspace, Group, ObstaclePatch, ObstacleShape, PerClass, RobotGeometry, Scene};
 use erg_core::Data;
 use nalgebra::Vector3;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: common::counting::Counting = common::counting::Counting;
 
 /// A small deterministic generator (no dependency, no allocation).
 fn uniform(state: &mut u64, lo: f64, hi: f64) -> f64 {
@@ -59,7 +42,7 @@ fn distances_do_not_allocate() {
     let mut rng = 7u64;
     let mut q = [0.0; 7];
     let mut penetrating = 0;
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = common::counting::allocations();
     for k in 0..500 {
         for (i, j) in model.joints.iter().enumerate() {
             q[i] = uniform(&mut rng, j.q_min, j.q_max);
@@ -71,6 +54,6 @@ fn distances_do_not_allocate() {
         let patch = ObstaclePatch { p0: Some(v(0.9, 0.01 * k as f64, 1.0)), ..Default::default() };
         scene.update(human, &patch).unwrap();
     }
-    assert_eq!(ALLOCATIONS.load(Ordering::Relaxed) - before, 0);
+    assert_eq!(common::counting::allocations() - before, 0);
     assert!(penetrating > 100, "the test must exercise deep penetrations, got {penetrating}");
 }

@@ -9,11 +9,13 @@ use crate::error::{ErgError, Result};
 /// # Returns
 /// An error if `a` is not positive definite (a massless subtree, say).
 pub fn cholesky_factor(a: &[f64], l: &mut [f64], n: usize) -> Result<()> {
+    if a.len() < n * n || l.len() < n * n {
+        return Err(ErgError::Invalid("cholesky: buffers smaller than n × n".into()));
+    }
+    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
     for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= l[j * n + k] * l[j * n + k];
-        }
+        let row_j = &l[j * n..j * n + j];
+        let d = a[j * n + j] - dot(row_j, row_j);
         if !(d > 0.0) {
             return Err(ErgError::Invalid(
                 "the mass matrix is not positive definite (a joint moves no mass?)".into(),
@@ -22,11 +24,9 @@ pub fn cholesky_factor(a: &[f64], l: &mut [f64], n: usize) -> Result<()> {
         let d = d.sqrt();
         l[j * n + j] = d;
         for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= l[i * n + k] * l[j * n + k];
-            }
-            l[i * n + j] = s / d;
+            let (upper, lower) = l.split_at_mut(i * n);
+            let s = a[i * n + j] - dot(&lower[..j], &upper[j * n..j * n + j]);
+            lower[j] = s / d;
         }
     }
     Ok(())
@@ -35,10 +35,8 @@ pub fn cholesky_factor(a: &[f64], l: &mut [f64], n: usize) -> Result<()> {
 /// Solves `L Lᵀ x = b` in place (`b` becomes `x`), with `L` from [`cholesky_factor`].
 pub fn cholesky_solve(l: &[f64], b: &mut [f64], n: usize) {
     for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i * n + k] * b[k];
-        }
+        let row = &l[i * n..i * n + i];
+        let s = b[i] - row.iter().zip(&b[..i]).map(|(x, y)| x * y).sum::<f64>();
         b[i] = s / l[i * n + i];
     }
     for i in (0..n).rev() {

@@ -1,8 +1,7 @@
 use crate::error::{check_vector, Result};
 use crate::model::{Data, Model};
-use crate::spatial::WorldInertia;
 
-use super::forward_kinematics_impl;
+use super::{forward_kinematics_impl, world_inertias_impl};
 
 /// Joint-space mass matrix `M(q)` by the composite-rigid-body algorithm.
 ///
@@ -18,16 +17,15 @@ use super::forward_kinematics_impl;
 pub fn mass_matrix<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> Result<&'a [f64]> {
     check_vector("q", q, model.nq())?;
     forward_kinematics_impl(model, data, q);
+    world_inertias_impl(model, data);
     crba_impl(model, data);
     Ok(&data.mass_matrix)
 }
 
-/// CRBA after forward kinematics, into `data.mass_matrix`.
+/// CRBA after forward kinematics and `world_inertias_impl`, into `data.mass_matrix`.
 pub(crate) fn crba_impl(model: &Model, data: &mut Data) {
     let n = model.nq();
-    for i in 0..n {
-        data.composite[i] = WorldInertia::from_body(&model.inertias[i], &data.body_poses[i]);
-    }
+    data.composite.copy_from_slice(&data.world_inertias);
     for i in (0..n).rev() {
         if let Some(p) = model.joints[i].parent {
             let c = data.composite[i];

@@ -2,7 +2,7 @@ use nalgebra::Vector3;
 
 use crate::error::{check_vector, ErgError, Result};
 use crate::model::{Data, JointKind, Model};
-use crate::spatial::{Motion, Pose};
+use crate::spatial::{Motion, Pose, WorldInertia};
 
 /// Forward kinematics: world pose of every body and motion subspace of every joint.
 ///
@@ -21,7 +21,7 @@ pub(crate) fn forward_kinematics_impl(model: &Model, data: &mut Data, q: &[f64])
     for (i, j) in model.joints.iter().enumerate() {
         let pl = &j.placement;
         let local = match j.kind {
-            JointKind::Revolute => Pose { rot: pl.rot * Pose::rotation(&j.axis, q[i]), trans: pl.trans },
+            JointKind::Revolute => Pose { rot: Pose::rotate_about(&pl.rot, &j.axis, q[i]), trans: pl.trans },
             JointKind::Prismatic => Pose { rot: pl.rot, trans: pl.trans + pl.rot * (j.axis * q[i]) },
         };
         let world = match j.parent {
@@ -36,6 +36,14 @@ pub(crate) fn forward_kinematics_impl(model: &Model, data: &mut Data, q: &[f64])
         };
         data.axes[i] = axis;
         data.body_poses[i] = world;
+    }
+}
+
+/// Body inertias at the world origin from the current body poses, into
+/// `data.world_inertias`: computed once per configuration and shared by RNEA and CRBA.
+pub(crate) fn world_inertias_impl(model: &Model, data: &mut Data) {
+    for ((w, inertia), pose) in data.world_inertias.iter_mut().zip(&model.inertias).zip(&data.body_poses) {
+        *w = WorldInertia::from_body(inertia, pose);
     }
 }
 

@@ -21,5 +21,5 @@ pub use rnea::{nonlinear_effects, rnea};
 pub(crate) use crba::crba_impl;
 pub(crate) use forward_dynamics::solve_ddq_impl;
 pub(crate) use gravity::gravity_impl;
-pub(crate) use kinematics::forward_kinematics_impl;
+pub(crate) use kinematics::{forward_kinematics_impl, world_inertias_impl};
 pub(crate) use rnea::rnea_impl;

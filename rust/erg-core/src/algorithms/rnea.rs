@@ -1,8 +1,8 @@
 use crate::error::{check_vector, Result};
 use crate::model::{Data, Model};
-use crate::spatial::{Motion, WorldInertia};
+use crate::spatial::Motion;
 
-use super::forward_kinematics_impl;
+use super::{forward_kinematics_impl, world_inertias_impl};
 
 /// Inverse dynamics by the recursive Newton–Euler algorithm:
 /// `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)`.
@@ -22,6 +22,7 @@ pub fn rnea<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &[f64], ddq: &
     check_vector("dq", dq, n)?;
     check_vector("ddq", ddq, n)?;
     forward_kinematics_impl(model, data, q);
+    world_inertias_impl(model, data);
     rnea_impl(model, data, dq, Some(ddq));
     Ok(&data.tau)
 }
@@ -35,12 +36,13 @@ pub fn nonlinear_effects<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &
     check_vector("q", q, n)?;
     check_vector("dq", dq, n)?;
     forward_kinematics_impl(model, data, q);
+    world_inertias_impl(model, data);
     rnea_impl(model, data, dq, None);
     data.nle.copy_from_slice(&data.tau);
     Ok(&data.nle)
 }
 
-/// RNEA after forward kinematics; `ddq = None` means zero acceleration. Writes
+/// RNEA after forward kinematics and `world_inertias_impl`; `ddq = None` means zero acceleration. Writes
 /// `data.tau`.
 pub(crate) fn rnea_impl(model: &Model, data: &mut Data, dq: &[f64], ddq: Option<&[f64]>) {
     // Gravity enters as an upward acceleration of the base.
@@ -57,7 +59,7 @@ pub(crate) fn rnea_impl(model: &Model, data: &mut Data, dq: &[f64], ddq: Option<
         if let Some(ddq) = ddq {
             a = a.add(&s.scale(ddq[i]));
         }
-        let y = WorldInertia::from_body(&model.inertias[i], &data.body_poses[i]);
+        let y = data.world_inertias[i];
         let mut f = y.apply(&a);
         f.add_assign(&v.cross_force(&y.apply(&v)));
         data.velocities[i] = v;

@@ -1,10 +1,11 @@
+use super::distance_bounds::{DistanceBounds, DISTANCE_CLASSES};
 use super::energy::energy_threshold;
 use super::lever::lever_arms;
 use super::report::{Class, DsmReport, CLASSES};
 use super::settings::{DsmSettings, EnergyMax, Mode};
-use crate::algorithms::{crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl, solve_ddq_impl};
+use crate::algorithms::{crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl, solve_ddq_impl, world_inertias_impl};
 use crate::error::{check_vector, Result};
-use crate::geometry::{min_distances, DistanceWorkspace, Group, PerClass, RobotGeometry, Scene};
+use crate::geometry::{min_distances, DistanceWorkspace, Group, MinPair, PerClass, RobotGeometry, Scene};
 use crate::model::{Data, Model};
 use crate::spatial::Motion;
 
@@ -36,7 +37,7 @@ pub struct Dsm {
     q: Vec<f64>,
     dq: Vec<f64>,
     tau: Vec<f64>,
-    q_check: Vec<f64>,
+    bounds: DistanceBounds,
     trajectory: Trajectory,
 }
 
@@ -88,7 +89,7 @@ impl Dsm {
             q: vec![0.0; n],
             dq: vec![0.0; n],
             tau: vec![0.0; n],
-            q_check: vec![0.0; n],
+            bounds: DistanceBounds::new(n),
             trajectory: Trajectory {
                 t: vec![0.0; samples],
                 q: vec![0.0; samples * n],
@@ -155,6 +156,7 @@ impl Dsm {
         let energy_max = self.energy_max(model, geometry, scene, q_v)?;
         let s = &self.settings;
         let speeds = class_speeds(scene, s.human_speed);
+        let speeds = [speeds.obstacles, speeds.humans, 0.0];
         let stride = match s.mode {
             Mode::Fast { stride } if self.lever_finite => stride,
             _ => 1,
@@ -163,12 +165,12 @@ impl Dsm {
         self.q.copy_from_slice(q);
         self.dq.copy_from_slice(dq);
         let mut run = [Running::NONE; 9];
-        let mut checked = PerClass { obstacles: Running::NONE, humans: Running::NONE, self_collision: Running::NONE };
-        let mut t_check = 0.0;
+        self.bounds.reset();
         let mut energy_terminal = 0.0;
         for k in 0..=steps {
             let t = k as f64 * dt;
             forward_kinematics_impl(model, &mut self.data, &self.q);
+            world_inertias_impl(model, &mut self.data);
             gravity_impl(model, &mut self.data);
             let (mut m_tau, mut m_pos, mut m_spd) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
             for (i, j) in model.joints.iter().enumerate() {
@@ -193,44 +195,39 @@ impl Dsm {
                 run[Class::EeAngularSpeed.index()].update(s.omega_max - twist.ang.norm() - s.ee_angular.delta, k, None);
             }
             if let (Some(g), Some(ws)) = (geometry, self.distances.as_mut()) {
-                let deltas = PerClass { obstacles: s.obstacles.delta, humans: s.humans.delta, self_collision: s.self_collision.delta };
-                if k % stride == 0 || k == steps {
-                    // Exact: a pair matters only if it beats its class's running minimum
-                    // (in distance units); fast: every pair of a checked sample matters.
-                    let cutoff = if stride == 1 {
-                        PerClass {
-                            obstacles: run[Class::Obstacles.index()].value + deltas.obstacles,
-                            humans: run[Class::Humans.index()].value + deltas.humans + s.human_speed * t,
-                            self_collision: run[Class::SelfCollision.index()].value + deltas.self_collision,
-                        }
-                    } else {
-                        PerClass { obstacles: f64::INFINITY, humans: f64::INFINITY, self_collision: f64::INFINITY }
-                    };
-                    let mut mins = min_distances(model, &self.data, g, scene, ws, t, &cutoff)?;
-                    // Every human shape also approaches at `human_speed`: a common shift.
-                    mins.humans.value -= s.human_speed * t;
-                    checked = PerClass {
-                        obstacles: Running { value: mins.obstacles.value, sample: k, pair: mins.obstacles.pair },
-                        humans: Running { value: mins.humans.value, sample: k, pair: mins.humans.pair },
-                        self_collision: Running { value: mins.self_collision.value, sample: k, pair: mins.self_collision.pair },
-                    };
-                    t_check = t;
-                    self.q_check.copy_from_slice(&self.q);
+                let deltas = [s.obstacles.delta, s.humans.delta, s.self_collision.delta];
+                let check = stride > 1 && (k % stride == 0 || k == steps);
+                // Per class, the cutoff passed to the distance evaluation (shifted units):
+                // −∞ skips the class. Exact mode: evaluate a class only if its bound could
+                // beat the running minimum; fast mode: every class at check samples.
+                let mut cutoff = [f64::NEG_INFINITY; 3];
+                for (c, class) in DISTANCE_CLASSES.iter().enumerate() {
+                    let matters = run[class.index()].value + deltas[c];
+                    if check {
+                        cutoff[c] = f64::INFINITY;
+                    } else if stride == 1 && !(self.bounds.bound(c, &self.lever, &self.q, t, speeds[c]) >= matters) {
+                        cutoff[c] = matters;
+                    }
                 }
-                // Between checks (fast mode), any robot point has moved at most
-                // L = Σ r_j |q_j − q_j(check)| and obstacles at most speed · (t − t_check).
-                let travel: f64 = if k == checked.obstacles.sample {
-                    0.0
-                } else {
-                    self.lever.iter().zip(self.q.iter().zip(&self.q_check)).map(|(r, (a, b))| r * (a - b).abs()).sum()
-                };
-                let since = t - t_check;
-                for (class, c, delta, shrink) in [
-                    (Class::Obstacles, checked.obstacles, deltas.obstacles, travel + speeds.obstacles * since),
-                    (Class::Humans, checked.humans, deltas.humans, travel + speeds.humans * since),
-                    (Class::SelfCollision, checked.self_collision, deltas.self_collision, 2.0 * travel),
-                ] {
-                    run[class.index()].update(c.value - shrink - delta, k, c.pair);
+                if cutoff.iter().any(|c| *c > f64::NEG_INFINITY) {
+                    // Every human shape also approaches at `human_speed`: a common shift.
+                    let shift = s.human_speed * t;
+                    let raw = PerClass { obstacles: cutoff[0], humans: cutoff[1] + shift, self_collision: cutoff[2] };
+                    let mins = min_distances(model, &self.data, g, scene, ws, t, &raw)?;
+                    let found = [mins.obstacles, MinPair { value: mins.humans.value - shift, ..mins.humans }, mins.self_collision];
+                    for c in 0..3 {
+                        if cutoff[c] > f64::NEG_INFINITY {
+                            // Exact below the cutoff; at or above it, the cutoff bounds it.
+                            self.bounds.set(c, found[c].value.min(cutoff[c]), found[c].pair, &self.q, t);
+                            run[DISTANCE_CLASSES[c].index()].update(found[c].value - deltas[c], k, found[c].pair);
+                        }
+                    }
+                }
+                if stride > 1 {
+                    for (c, class) in DISTANCE_CLASSES.iter().enumerate() {
+                        let bound = self.bounds.bound(c, &self.lever, &self.q, t, speeds[c]);
+                        run[class.index()].update(bound - deltas[c], k, self.bounds.pair(c));
+                    }
                 }
             }
             if record {

@@ -285,8 +285,13 @@ pub fn min_distances(
     let mut best = PerClass { obstacles: none, humans: none, self_collision: none };
     for k in 0..ws.pairs.len() {
         let pair = ws.pairs[k];
+        let cut = *cutoff.get(&pair.kind);
+        // A class with a −∞ cutoff is not wanted at all: skip it before any bound.
+        if cut == f64::NEG_INFINITY {
+            continue;
+        }
         let bound = ws.lower_bound(scene, &pair, t);
-        if bound >= *cutoff.get(&pair.kind) || bound >= best.get(&pair.kind).value {
+        if bound >= cut || bound >= best.get(&pair.kind).value {
             continue;
         }
         let value = ws.contact(scene, &pair).distance - speed(scene, &pair) * t;

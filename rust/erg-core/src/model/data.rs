@@ -21,6 +21,8 @@ pub struct Data {
     pub(crate) accelerations: Vec<Motion>,
     /// Spatial forces transmitted by the joints, `nq`.
     pub(crate) forces: Vec<Force>,
+    /// Body inertias at the world origin, `nq` (see `world_inertias_impl`).
+    pub(crate) world_inertias: Vec<WorldInertia>,
     /// Composite (subtree) inertias, `nq`.
     pub(crate) composite: Vec<WorldInertia>,
     /// Joint torques of the last [`rnea`](crate::algorithms::rnea), `nq`.
@@ -50,6 +52,7 @@ impl Data {
             velocities: vec![Motion::zero(); n],
             accelerations: vec![Motion::zero(); n],
             forces: vec![Force::zero(); n],
+            world_inertias: vec![WorldInertia::default(); n],
             composite: vec![WorldInertia::default(); n],
             tau: vec![0.0; n],
             gravity: vec![0.0; n],

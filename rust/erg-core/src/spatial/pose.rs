@@ -63,6 +63,33 @@ impl Pose {
         )
     }
 
+    /// `rot * R(axis, angle)` for a unit `axis`, with fast paths for the coordinate axes
+    /// (most URDF joints), where the product only mixes two columns.
+    #[inline]
+    pub fn rotate_about(rot: &Matrix3<f64>, axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
+        // Which coordinate axis, if any: (first column, second column, sign).
+        let coordinate = if axis.x == 0.0 && axis.y == 0.0 {
+            Some((0, 1, axis.z))
+        } else if axis.y == 0.0 && axis.z == 0.0 {
+            Some((1, 2, axis.x))
+        } else if axis.x == 0.0 && axis.z == 0.0 {
+            Some((2, 0, axis.y))
+        } else {
+            None
+        };
+        match coordinate {
+            Some((a, b, sign)) => {
+                let (s, c) = (angle * sign).sin_cos();
+                let (ca, cb) = (rot.column(a).into_owned(), rot.column(b).into_owned());
+                let mut out = *rot;
+                out.set_column(a, &(ca * c + cb * s));
+                out.set_column(b, &(cb * c - ca * s));
+                out
+            }
+            None => rot * Self::rotation(axis, angle),
+        }
+    }
+
     /// `self * other`: the pose of `other`'s child frame in `self`'s parent frame.
     #[inline]
     pub fn compose(&self, other: &Pose) -> Pose {

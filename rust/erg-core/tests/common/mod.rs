@@ -2,6 +2,8 @@
 //! example-robot-data Python package.
 #![allow(dead_code)] // each test binary uses a different subset
 
+pub mod counting;
+
 use std::path::PathBuf;
 use std::process::Command;
 
