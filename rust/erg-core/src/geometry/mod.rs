@@ -8,11 +8,13 @@
 //!
 //! - [`RobotGeometry`]: the robot's shapes from its URDF collisions, and the
 //!   self-collision pairs (SRDF-filtered).
-//! - [`Scene`]: obstacles with stable ids, moved in place.
+//! - [`Scene`]: obstacles with stable ids, moved in place; [`Body`]: a person's
+//!   spheres and capsules on skeleton key points, moved together.
 //! - [`DistanceWorkspace`], [`distances`], [`min_distances`]: every pair's signed
 //!   distance, witness points, normal and joint-space gradient, or only the per-class
 //!   minima (the DSM's fast path), without heap allocation.
 
+mod body;
 mod contact;
 mod distance;
 mod primitive;
@@ -21,6 +23,7 @@ mod scene;
 mod segment;
 mod srdf;
 
+pub use body::{Body, Limb};
 pub use contact::{ConvexSolver, PairContact};
 pub use distance::{distances, min_distances, DistanceWorkspace, MinPair, Pair, PairDistance, PairKind, PerClass};
 pub use primitive::{BoundingSphere, Core, HalfSpace, Rounded};

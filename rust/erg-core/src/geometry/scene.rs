@@ -4,6 +4,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use nalgebra::Vector3;
 
+use super::body::{Body, Limb};
 use super::primitive::{BoundingSphere, HalfSpace, Rounded};
 use crate::error::{check_vector, ErgError, Result};
 use crate::spatial::Pose;
@@ -118,10 +119,12 @@ pub struct Obstacle {
 ///
 /// Adding and removing obstacles changes the scene's *layout* (and its
 /// [`layout_stamp`](Scene::layout_stamp)), after which distance workspaces re-size
-/// once; [`update`](Scene::update) changes only numbers, in place.
+/// once; [`update`](Scene::update) and [`update_body`](Scene::update_body) change only
+/// numbers, in place.
 #[derive(Debug, Clone)]
 pub struct Scene {
     obstacles: Vec<Obstacle>,
+    bodies: Vec<Body>,
     next_id: ObstacleId,
     stamp: u64,
 }
@@ -286,7 +289,7 @@ fn check_speed(speed: f64) -> Result<f64> {
 impl Scene {
     /// An empty scene (allocates nothing).
     pub fn new() -> Self {
-        Scene { obstacles: Vec::new(), next_id: 0, stamp: new_stamp() }
+        Scene { obstacles: Vec::new(), bodies: Vec::new(), next_id: 0, stamp: new_stamp() }
     }
 
     /// Adds an obstacle.
@@ -325,10 +328,19 @@ impl Scene {
         Ok(())
     }
 
-    /// Removes obstacle `id`; the other ids stay valid.
+    /// Removes obstacle or body `id` (a body with all its limbs); the other ids stay
+    /// valid. A limb cannot be removed on its own.
     pub fn remove(&mut self, id: ObstacleId) -> Result<()> {
-        let i = self.index_of(id)?;
-        self.obstacles.remove(i);
+        if let Ok(b) = self.body_index(id) {
+            let (start, n) = self.limb_range(&self.bodies[b])?;
+            self.obstacles.drain(start..start + n);
+            self.bodies.remove(b);
+        } else if let Some(b) = self.bodies.iter().find(|b| b.members.contains(&id)) {
+            return Err(ErgError::Invalid(format!("obstacle {id} is a limb of body {}: remove the body", b.id)));
+        } else {
+            let i = self.index_of(id)?;
+            self.obstacles.remove(i);
+        }
         self.stamp = new_stamp();
         Ok(())
     }
@@ -360,5 +372,89 @@ impl Scene {
     /// across scenes.
     pub fn layout_stamp(&self) -> u64 {
         self.stamp
+    }
+
+    // ---- Bodies (people): limbs on key points, moved together (geometry/body.rs) ----
+
+    /// Adds a body: one obstacle per limb, in limb order, in the group `group`, all
+    /// with the same speed bound and exemptions.
+    ///
+    /// # Arguments
+    /// * `names` - key point names (unique), in the order of `points`.
+    /// * `limbs` - the shapes, attached to key points by index.
+    /// * `points` - the initial key points, 3 coordinates each, row-major.
+    ///
+    /// # Returns
+    /// The body's id (the limbs' obstacle ids follow it, see [`Body::members`]).
+    pub fn add_body(
+        &mut self,
+        names: Vec<String>,
+        limbs: Vec<Limb>,
+        points: &[f64],
+        speed: f64,
+        exempt: Vec<String>,
+        group: Group,
+    ) -> Result<ObstacleId> {
+        Body::check_limbs(&names, &limbs)?;
+        check_speed(speed)?;
+        let mut body = Body { id: self.next_id, names, limbs, members: Vec::new() };
+        body.check_points(points)?;
+        // Everything is checked before the first limb is added: a failed call leaves
+        // the scene as it was.
+        for limb in &body.limbs {
+            limb.shape(points).validated()?;
+        }
+        self.next_id += 1;
+        for limb in &body.limbs {
+            body.members.push(self.add(limb.shape(points), speed, exempt.clone(), group)?);
+        }
+        self.bodies.push(body);
+        Ok(self.bodies.last().expect("just pushed").id)
+    }
+
+    /// Moves body `id`'s limbs to the key points `points` (3 coordinates each,
+    /// row-major, in the body's key point order). On error nothing moves.
+    ///
+    /// # Performance
+    /// Linear search for `id`, then linear in the number of limbs; no allocation
+    /// (except for an error message), and the layout is unchanged.
+    pub fn update_body(&mut self, id: ObstacleId, points: &[f64]) -> Result<()> {
+        let b = self.body_index(id)?;
+        self.bodies[b].check_points(points)?;
+        let (start, _) = self.limb_range(&self.bodies[b])?;
+        for (o, limb) in self.obstacles[start..].iter_mut().zip(&self.bodies[b].limbs) {
+            // check_points covers every check of ObstacleShape::validated for spheres
+            // and capsules (finite points, distinct ends; radius > 0 from add_body).
+            let shape = limb.shape(points);
+            o.shape = shape;
+            o.solid = shape.solid();
+        }
+        Ok(())
+    }
+
+    /// Body `id`.
+    pub fn body(&self, id: ObstacleId) -> Result<&Body> {
+        Ok(&self.bodies[self.body_index(id)?])
+    }
+
+    fn body_index(&self, id: ObstacleId) -> Result<usize> {
+        self.bodies
+            .iter()
+            .position(|b| b.id == id)
+            .ok_or_else(|| ErgError::UnknownName { kind: "body id", name: id.to_string() })
+    }
+
+    /// The bodies, in the order they were added.
+    pub fn bodies(&self) -> &[Body] {
+        &self.bodies
+    }
+
+    /// Where a body's limbs are in [`obstacles`](Scene::obstacles): (first index,
+    /// count). They are contiguous because they are added together, obstacles keep
+    /// their order, and limbs cannot be removed one by one.
+    fn limb_range(&self, body: &Body) -> Result<(usize, usize)> {
+        let start = self.index_of(body.members[0])?;
+        debug_assert!(self.obstacles[start..start + body.members.len()].iter().map(|o| o.id).eq(body.members.iter().copied()));
+        Ok((start, body.members.len()))
     }
 }

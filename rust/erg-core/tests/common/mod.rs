@@ -3,6 +3,7 @@
 #![allow(dead_code)] // each test binary uses a different subset
 
 pub mod counting;
+pub mod human;
 
 use std::path::PathBuf;
 use std::process::Command;
