@@ -254,7 +254,7 @@ def _target_metrics(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> di
     band = np.abs(q - q[-1]).max(axis=1) <= exp.tolerance
     settled = _entered_for_good(band, tw)
     out["settled_time"] = settled
-    out["settled"] = settled is not None and tw[-1] - settled >= SETTLE_HOLD - DT
+    out["settled"] = bool(settled is not None and tw[-1] - settled >= SETTLE_HOLD - DT)
     out["met"] = out["settled"] and not out["reached"]
     return out
 
@@ -291,5 +291,5 @@ def _metrics(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str,
             "p99": float(np.percentile(step, 99)),
             "max": float(step.max()),
         },
-        "limiting": {name: float(c) for name, c in zip(names, counts) if c > 0},
+        "limiting": {str(name): float(c) for name, c in zip(names, counts) if c > 0},
     }
