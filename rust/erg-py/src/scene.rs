@@ -1,6 +1,6 @@
 //! `erg._core.Scene`: obstacles with stable ids (DESIGN.md §7).
 
-use erg_core::geometry::{Group, ObstacleId, ObstaclePatch, ObstacleShape, Scene as CoreScene};
+use erg_core::geometry::{Group, Limb, ObstacleId, ObstaclePatch, ObstacleShape, Scene as CoreScene};
 use erg_core::spatial::Pose;
 use nalgebra::{Matrix3, Vector3};
 use pyo3::prelude::*;
@@ -10,7 +10,8 @@ use crate::arrays::{matrix, to_array1, to_array2, vector};
 use crate::error::{invalid, Result};
 
 /// A set of obstacles in the world frame: walls (half-spaces), spheres, finite
-/// cylinders, capsules and boxes. Each `add_*` returns a stable integer id.
+/// cylinders, capsules, boxes, and people (`add_human`). Each `add_*` returns a stable
+/// integer id.
 #[pyclass(module = "erg._core", name = "Scene")]
 #[derive(Default)]
 pub struct Scene {
@@ -47,6 +48,21 @@ fn exempt_links(obj: Option<&Bound<'_, PyAny>>) -> Result<Vec<String>> {
 /// An id from Python (negative ids are unknown ids, not overflow errors).
 fn obstacle_id(id: i64) -> Result<ObstacleId> {
     usize::try_from(id).map_err(|_| invalid(format!("unknown obstacle id '{id}'")))
+}
+
+/// An `erg.Human` limb (`.joints`: one key point name for a sphere, two for a capsule;
+/// `.radius`) as a core limb.
+fn limb(obj: &Bound<'_, PyAny>, names: &[String]) -> Result<Limb> {
+    let joints: Vec<String> = obj.getattr("joints")?.extract().map_err(|_| invalid("limb joints must be key point names"))?;
+    let radius: f64 = obj.getattr("radius")?.extract().map_err(|_| invalid("limb radius must be a number"))?;
+    let index = |name: &String| {
+        names.iter().position(|n| n == name).ok_or_else(|| invalid(format!("limb joint '{name}' is not a key point name")))
+    };
+    match joints.as_slice() {
+        [at] => Ok(Limb::Sphere { at: index(at)?, radius }),
+        [from, to] => Ok(Limb::Capsule { from: index(from)?, to: index(to)?, radius }),
+        _ => Err(invalid(format!("a limb has 1 key point (sphere) or 2 (capsule), got {joints:?}"))),
+    }
 }
 
 impl Scene {
@@ -144,9 +160,43 @@ impl Scene {
         Ok(self.inner.update(obstacle_id(id)?, &patch)?)
     }
 
-    /// Removes obstacle `id`; the other ids stay valid.
+    /// Removes obstacle or person `id`; the other ids stay valid.
     fn remove(&mut self, id: i64) -> Result<()> {
         Ok(self.inner.remove(obstacle_id(id)?)?)
+    }
+
+    // ---- People: erg.Human bodies (python/erg/human.py; core geometry/body.rs) -------
+
+    /// Adds a person, an `erg.Human` (its `keypoint_names`, `limbs` and `keypoints`):
+    /// one obstacle of the "humans" class per limb, all moved by `update_human`.
+    /// Returns the body's id (`remove` removes the whole body).
+    #[pyo3(signature = (human, *, speed=0.0, exempt=None))]
+    fn add_human(&mut self, human: &Bound<'_, PyAny>, speed: f64, exempt: Option<&Bound<'_, PyAny>>) -> Result<ObstacleId> {
+        let names: Vec<String> = human.getattr("keypoint_names")?.extract().map_err(|_| invalid("keypoint_names must be a list of strings"))?;
+        let limbs = human.getattr("limbs")?.try_iter()?.map(|l| limb(&l?, &names)).collect::<Result<Vec<_>>>()?;
+        let points = matrix(&human.getattr("keypoints")?, "keypoints", names.len(), 3)?;
+        Ok(self.inner.add_body(names, limbs, points.as_slice(), speed, exempt_links(exempt)?, Group::Human)?)
+    }
+
+    /// Moves person `id` to new key points, a (K, 3) array in its `keypoint_names`
+    /// order (`erg.Human.keypoint_array` converts the named form): one call, nothing
+    /// allocated in the core. Bad key points (wrong count, NaN for a missing joint,
+    /// coincident capsule ends) raise ValueError and leave the pose as it was.
+    fn update_human(&mut self, id: i64, keypoints: &Bound<'_, PyAny>) -> Result<()> {
+        let id = obstacle_id(id)?;
+        let points = matrix(keypoints, "keypoints", self.inner.body(id)?.names.len(), 3)?;
+        Ok(self.inner.update_body(id, points.as_slice())?)
+    }
+
+    /// The ids of the people (`add_human`), in the order they were added.
+    #[getter]
+    fn human_ids(&self) -> Vec<ObstacleId> {
+        self.inner.bodies().iter().map(|b| b.id).collect()
+    }
+
+    /// The obstacle ids of person `id`'s limbs, in its `limbs` order.
+    fn human_shapes(&self, id: i64) -> Result<Vec<ObstacleId>> {
+        Ok(self.inner.body(obstacle_id(id)?)?.members.clone())
     }
 
     /// The obstacle ids, in the order they were added.
@@ -160,11 +210,11 @@ impl Scene {
     }
 
     fn __contains__(&self, id: i64) -> bool {
-        obstacle_id(id).is_ok_and(|id| self.inner.index_of(id).is_ok())
+        obstacle_id(id).is_ok_and(|id| self.inner.index_of(id).is_ok() || self.inner.body(id).is_ok())
     }
 
-    /// The obstacles as dicts (for plots and logs): id, kind, group, speed, exempt and
-    /// the kind's `add_*` parameters.
+    /// The obstacles as dicts (for plots and logs): id, kind, group, speed, exempt, body
+    /// (the id of the person it is a limb of, or None) and the kind's `add_*` parameters.
     fn obstacles<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyList>> {
         let list = PyList::empty(py);
         for o in self.inner.obstacles() {
@@ -177,6 +227,7 @@ impl Scene {
             })?;
             d.set_item("speed", o.speed)?;
             d.set_item("exempt", o.exempt.clone())?;
+            d.set_item("body", self.inner.bodies().iter().find(|b| b.members.contains(&o.id)).map(|b| b.id))?;
             let v = |x: &Vector3<f64>| to_array1(py, x.as_slice());
             match &o.shape {
                 ObstacleShape::Wall { normal, offset } => {
