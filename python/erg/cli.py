@@ -1,12 +1,24 @@
-"""The ``erg`` command."""
+"""The ``erg`` command.
+
+``erg simulate SCENARIO|FILE`` runs a scenario (``erg.sim``), prints a summary and
+writes ``metrics.json``, ``log.npz`` and the plots; ``erg scenarios`` lists the
+built-in scenarios; ``erg demo`` prints the Panda's gravity torques and a timing line.
+
+Exit codes: 0 success, 1 a hard limit was violated during the simulation, 2 bad input
+(unknown scenario, malformed scenario file, bad option).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+EXIT_VIOLATION = 1
+EXIT_BAD_INPUT = 2
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -26,12 +38,137 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scenarios(args: argparse.Namespace) -> int:
+    from .scenarios import builtin
+
+    table = builtin()
+    width = max(map(len, table))
+    for name, description in table.items():
+        print(f"{name:<{width}}  {description}")
+    return 0
+
+
+class _ProgressBar:
+    """A plain-text progress bar on stderr: redrawn in place on a terminal, one line per
+    10 % otherwise (so that CI logs stay readable)."""
+
+    WIDTH = 30
+
+    def __init__(self, duration: float):
+        self.duration = duration
+        self.tty = sys.stderr.isatty()
+        self.start = time.perf_counter()
+        self.last_decile = -1
+
+    def __call__(self, done: int, total: int) -> None:
+        frac = done / total
+        if not self.tty:
+            decile = int(frac * 10)
+            if decile == self.last_decile:
+                return
+            self.last_decile = decile
+        filled = int(frac * self.WIDTH)
+        line = (
+            f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {frac:4.0%}  "
+            f"{frac * self.duration:6.2f}/{self.duration:g} s simulated  "
+            f"{time.perf_counter() - self.start:6.1f} s elapsed"
+        )
+        end = "\n" if not self.tty or done == total else ""
+        print(("\r" if self.tty else "") + line, end=end, file=sys.stderr, flush=True)
+
+
+def _format_margin(value: float | None, unit: str) -> str:
+    return "—" if value is None else f"{value:.4g} {unit}"
+
+
+def _summary(metrics: dict, wall: float) -> str:
+    """The summary table of a run's metrics (see ``erg.sim.SimResult.metrics``)."""
+    lines = [
+        f"scenario {metrics['scenario']}: {metrics['duration']:g} s simulated "
+        f"({metrics['ticks']} ticks at 1 kHz) in {wall:.1f} s",
+        "",
+        f"{'constraint':<18}{'worst margin':>16}{'at (s)':>9}{'violations':>12}  first (s)",
+    ]
+    for name, c in metrics["classes"].items():
+        when = "—" if c["worst_time"] is None else f"{c['worst_time']:.3f}"
+        first = "—" if c["first_violation"] is None else f"{c['first_violation']:.3f}"
+        lines.append(
+            f"{name:<18}{_format_margin(c['worst_margin'], c['unit']):>16}{when:>9}"
+            f"{c['violations']:>12}  {first}"
+        )
+    lines.append(f"{'total':<18}{'':>16}{'':>9}{metrics['violations']:>12}")
+    lines.append("")
+    tg = metrics["target"]
+    err = tg["error"]
+    if isinstance(err, dict):
+        err_text = f"error {err['position']:.3g} m / {err['orientation']:.3g} rad"
+    else:
+        err_text = "not set before the end" if err is None else f"error {err:.3g} rad"
+    head = f"target {tg['target']} ({tg['kind']}, set at {tg['time_set']:g} s): "
+    reached = f"reached at {tg['reached_time']:.3f} s" if tg["reached"] else "not reached"
+    if tg["outcome"] == "approximation":
+        settled = f"settled at {tg['settled_time']:.3f} s" if tg["settled"] else "not settled"
+        head += f"{settled} (admissible approximation expected), {reached}, {err_text}"
+    else:
+        head += f"{reached}, {err_text}"
+    lines.append(head + ("" if tg["met"] else "  [expectation NOT met]"))
+    st = metrics["step_time"]
+    lines.append(
+        f"step time (gov.step + gov.torque): median {st['median'] * 1e6:.0f} µs, "
+        f"p99 {st['p99'] * 1e6:.0f} µs, max {st['max'] * 1e6:.0f} µs"
+    )
+    return "\n".join(lines)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from .scenarios import load
+    from .sim import simulate
+
+    try:
+        scenario = load(args.scenario)
+        if args.duration is not None:
+            scenario = scenario.with_duration(args.duration)
+    except ValueError as exc:
+        print(f"erg simulate: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = Path(args.out) if args.out is not None else Path("erg-out") / scenario.name
+
+    t0 = time.perf_counter()
+    result = simulate(scenario, progress=_ProgressBar(scenario.duration))
+    wall = time.perf_counter() - t0
+    written = result.save(out)
+    if not args.no_plots:
+        from .plots import save_plots
+
+        written += save_plots(result, out)
+    print(_summary(result.metrics, wall))
+    print(f"wrote {', '.join(p.name for p in written)} to {out}")
+    return EXIT_VIOLATION if result.violations else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="erg", description="Explicit Reference Governor for robot arms")
     sub = ap.add_subparsers(dest="command", required=True)
+
     demo = sub.add_parser("demo", help="print the Panda's gravity torques and a timing line")
     demo.add_argument("--repeats", type=int, default=10000)
     demo.set_defaults(run=_demo)
+
+    simulate = sub.add_parser(
+        "simulate",
+        help="run a scenario: summary, metrics.json, log.npz and plots",
+        description="Simulate the arm under the governor at 1 kHz. Exit code 1 if any hard "
+        "limit is violated, 2 on bad input.",
+    )
+    simulate.add_argument("scenario", metavar="SCENARIO|FILE", help="a built-in scenario (erg scenarios) or a .toml file")
+    simulate.add_argument("--out", metavar="DIR", help="output folder (default: erg-out/<scenario name>)")
+    simulate.add_argument("--duration", metavar="S", type=float, help="simulated time, s (default: the scenario's)")
+    simulate.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    simulate.set_defaults(run=_simulate)
+
+    scenarios = sub.add_parser("scenarios", help="list the built-in scenarios")
+    scenarios.set_defaults(run=_scenarios)
+
     args = ap.parse_args(argv)
     return args.run(args)
 
