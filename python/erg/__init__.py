@@ -10,6 +10,7 @@ from ._core import Robot, Scene, __version__
 from .config import Config
 from .dsm import DynamicSafetyMargin
 from .governor import Governor
+from .human import Human
 from .robots import example_robot_data_dir, panda
 
-__all__ = ["Config", "DynamicSafetyMargin", "Governor", "Robot", "Scene", "__version__", "example_robot_data_dir", "panda"]
+__all__ = ["Config", "DynamicSafetyMargin", "Governor", "Human", "Robot", "Scene", "__version__", "example_robot_data_dir", "panda"]
