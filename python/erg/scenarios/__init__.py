@@ -90,7 +90,10 @@ from typing import Any, Callable
 import numpy as np
 
 from .. import benchmark
+from .._core import Scene
 from ..config import Config, _unknown_keys_message
+from ..ik import validate_pose
+from ..robots import panda
 
 try:  # Python >= 3.11
     import tomllib as _toml
@@ -215,8 +218,6 @@ def _pose_xyzrpy(x: Any, field: str) -> np.ndarray:
     """A pose, as a table {xyz, rpy} or a 4x4 rigid transform, to (6,) [xyz, rpy].
 
     The 6-vector is what motion waypoints interpolate; :func:`_pose_matrix` maps it back."""
-    from ..ik import validate_pose
-
     if isinstance(x, Mapping):
         _table(x, field, ("xyz", "rpy"), ("xyz",))
         rpy = _point(x.get("rpy", (0.0, 0.0, 0.0)), f"{field}.rpy")
@@ -380,20 +381,16 @@ class Scenario:
 
     def build_robot(self):
         """The controller's model, a new ``erg.Robot``."""
-        from ..robots import panda
-
         return panda()
 
     def build_plant(self):
         """The simulated arm, a new ``erg.plant.Plant`` at 1 kHz with the file's mismatch."""
-        from ..plant import Plant
+        from ..plant import Plant  # here, not at the top: Pinocchio takes ~0.5 s to import
 
         return Plant.panda(**self.plant)
 
     def build_scene(self):
         """A new ``erg.Scene`` with the obstacles; returns (scene, ids in obstacle order)."""
-        from .._core import Scene
-
         scene = Scene()
         return scene, [ob.add_to(scene) for ob in self.obstacles]
 
@@ -469,14 +466,13 @@ def _obstacle(x: Any, field: str, links: list[str]) -> Obstacle:
     )
     # The scene's own checks (e.g. a zero wall normal, coincident end points), on the
     # written place and on every waypoint.
-    from .._core import Scene
-
     try:
         scene = Scene()
         oid = ob.add_to(scene)
         if motion is not None:
             for t in motion.times:
-                scene.update(oid, **{k: ob.scene_args(t)[k] for k in motion.values})
+                args = ob.scene_args(t)
+                scene.update(oid, **{k: args[k] for k in motion.values})
     except ValueError as exc:
         raise _Bad(field, f"is not a valid {kind}: {exc}") from None
     return ob
@@ -496,7 +492,7 @@ def _reference(x: Any, field: str, nq: int, duration: float) -> Reference:
 
 def _plant(x: Any) -> dict[str, Any]:
     """The [plant] table as Plant keyword arguments; Plant validates the values."""
-    from ..plant import Plant
+    from ..plant import Plant  # see Scenario.build_plant
 
     kwargs = dict(_table(x, "plant", _PLANT_KEYS))
     try:
@@ -528,8 +524,6 @@ def parse(data: Mapping[str, Any], source: Path) -> Scenario:
     Raises:
         ValueError: naming the bad field ("scenario <field> ...").
     """
-    from ..robots import panda
-
     _table(data, "(top level)", _SECTIONS, ("scenario", "references"))
     head = _table(data["scenario"], "scenario", _SCENARIO_KEYS, ("duration",))
     duration = _positive(head["duration"], "scenario.duration")
