@@ -154,6 +154,8 @@ def circulation(rho_att: np.ndarray, normals: np.ndarray, amplitude: float, gain
         return np.zeros_like(rho_att)
     _, sv, vt = np.linalg.svd(normals, full_matrices=False)
     row_space = vt[sv > _RANK_TOL * sv[0]]
+    if row_space.shape[0] == rho_att.size:  # no tangent space left: t would be rounding noise
+        return np.zeros_like(rho_att)
     t = rho_att - row_space.T @ (row_space @ rho_att)
     return (scale * att_norm / max(float(np.sqrt(t @ t)), _TANGENT_FLOOR * att_norm)) * t
 

@@ -1,0 +1,63 @@
+"""Wall time of ``Governor.step`` on the benchmark scene (DESIGN.md §8), with the DSM's share.
+
+The state is the §8 one (q = start, q̇ = 0, q_v 0.3 rad away on every joint, clipped), with the
+target 0.3 rad further on; the governor's q_v is put back before every call so that every
+sample times the same step. Goal (issue 5): median ≤ 300 µs, p99 ≤ 600 µs.
+
+    python benches/governor_step.py [--repeats N] [--mode exact|fast]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import erg
+from erg import benchmark, scenes
+
+from _timing import machine, stats_us
+
+WARMUP = 200
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--mode", choices=("exact", "fast"), default="exact")
+    args = parser.parse_args()
+
+    robot = erg.panda()
+    scene, _ = scenes.benchmark_scene()
+    config = erg.Config(prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT, "mode": args.mode})
+    gov = erg.Governor(robot, scene, config)
+    q, dq, q_v = benchmark.benchmark_state(robot.q_min, robot.q_max)
+    gov.reset(q_v)
+    gov.set_target(np.clip(q_v + benchmark.QV_OFFSET, robot.q_min, robot.q_max))
+
+    target = gov.q_r
+    step_times, dsm_times = [], []
+    clock = time.perf_counter_ns
+    for i in range(args.repeats + WARMUP):
+        gov.reset(q_v)  # untimed: every sample times the same step from the same q_v
+        gov.set_target(target)
+        t0 = clock()
+        gov.step(q, dq, benchmark.DT)
+        elapsed = clock() - t0
+        if i >= WARMUP:
+            step_times.append(elapsed * 1e-9)
+            dsm_times.append(gov.info["dsm_time"])
+    samples, dsm = np.array(step_times), np.array(dsm_times)
+    med, p99 = stats_us(samples)
+    dsm_med, dsm_p99 = stats_us(dsm)
+    print(machine())
+    print(f"Governor.step, benchmark scene, {args.mode} DSM, Δ = {gov.info['delta']:.3f} "
+          f"({gov.info['limiting_class']}), {args.repeats} calls")
+    print(f"  step     median {med:8.1f} µs   p99 {p99:8.1f} µs   (goal 300 / 600)")
+    print(f"  DSM      median {dsm_med:8.1f} µs   p99 {dsm_p99:8.1f} µs   share {dsm_med / med:.0%} of the median")
+    print(f"  the rest median {med - dsm_med:8.1f} µs   (navigation field, distances, numpy)")
+
+
+if __name__ == "__main__":
+    main()

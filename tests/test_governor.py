@@ -1,0 +1,322 @@
+"""The governor in closed loop against a plant that is not the controller's model (issue 5).
+
+Harness: ``erg.plant.Plant.panda`` (Pinocchio ABA, 1 kHz, torques clipped at the limits) with
+1 kg more payload than the controller's model; controller: ``Governor.step`` + ``torque`` at
+1 kHz. Limits are checked on the plant's true state with Pinocchio, obstacle and self
+penetration with coal (``reference_dsm``), never with erg.
+
+Each closed-loop test runs its targets on a thread pool: the DSM releases the GIL, so the
+runs overlap on a multi-core machine. Each worker thread has its own robot, plant and
+governor (an ``erg.Robot`` holds mutable workspaces and cannot be shared between threads).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import erg
+import reference_dsm
+from erg import benchmark, scenes
+from erg.plant import Plant
+
+DT = 1e-3
+Q_START = np.array(benchmark.Q_START)
+REACHED = 1e-3  # rad: q_v within this of q_r (infinity norm)
+# rad per 0.5 s: q_v "settled". The approach to an approximation is asymptotic (Δ and the
+# navigation field both vanish there), so it never stops outright.
+SETTLED = 5e-3
+CFG = erg.Config()
+ROBOT = erg.panda()
+WORKERS = max(2, min(4, os.cpu_count() or 1))
+
+
+# -- the harness -------------------------------------------------------------------------
+
+
+class CoalMonitor:
+    """Smallest signed distance of every robot–obstacle and self pair, with coal.
+
+    GJK runs at 1e-8 instead of the reference's 1e-12, at which it sometimes fails outright
+    on these trajectories; 1e-8 m of distance error is immaterial to a penetration check.
+    coal is not known to be thread-safe, so the monitors of all threads take turns.
+    """
+
+    lock = threading.Lock()
+
+    def __init__(self, obstacles):
+        self.ref = reference_dsm.ReferenceDSM()
+        self.ref.req.gjk_tolerance = 1e-8
+        compiled = self.ref.compile_obstacles(obstacles)
+        self.pairs = [(self.ref.shapes[s], ob) for s, ob in self.ref.obstacle_pairs(compiled)]
+
+    def min_distances(self, q) -> tuple[float, float]:
+        """(obstacle, self) minimum signed distances at q, m."""
+        with self.lock:
+            return self._min_distances(q)
+
+    def _min_distances(self, q) -> tuple[float, float]:
+        tfs = self.ref.piece_transforms(q)
+        obstacle = min((self.ref.shape_obstacle_distance(s, tfs, ob) for s, ob in self.pairs), default=math.inf)
+        shapes = self.ref.shapes
+        self_d = min(self.ref.shape_shape_distance(shapes[a], shapes[b], tfs) for a, b in self.ref.self_pairs)
+        return obstacle, self_d
+
+
+@dataclass
+class Run:
+    """Outcome of one closed-loop run."""
+
+    q_r: np.ndarray
+    q_v: np.ndarray  # final applied reference
+    q: np.ndarray  # final true plant configuration
+    time: float  # s simulated
+    reached: bool  # q_v within REACHED of q_r
+    drift: float  # how far q_v moved over the last 0.5 s, rad (infinity norm)
+    # worst ratio to the limit over the run (<= 1 is within the limit)
+    torque: float
+    joint_speed: float
+    ee_linear: float
+    ee_angular: float
+    range_margin: float  # smallest distance to a joint limit, rad
+    min_obstacle: float  # coal, m (inf without a monitor)
+    min_self: float  # coal, m (inf without a monitor)
+
+
+class Worker:
+    """One thread's plant, controller model and (optional) coal monitor."""
+
+    def __init__(self, payload: float, scene_factory, obstacles, config: erg.Config):
+        self.plant = Plant.panda(payload_mass=payload)
+        self.robot = erg.panda()
+        self.scene = scene_factory() if scene_factory else None
+        self.gov = erg.Governor(self.robot, self.scene, config)
+        self.monitor = CoalMonitor(obstacles) if obstacles is not None else None
+        model = self.plant.model
+        self.ee = model.getFrameId("panda_hand_tcp")
+
+    def run(self, q_r, duration: float, *, pose=None, monitor_stride: int = 10, extra: float = 0.3) -> Run:
+        """Drive from the §8 start towards q_r (or the pose) for up to ``duration`` s; stop
+        ``extra`` s after q_v reached q_r."""
+        plant, gov, robot = self.plant, self.gov, self.robot
+        model, data = plant.model, plant.data
+        plant.reset(Q_START)
+        gov.reset(Q_START)
+        if pose is None:
+            gov.set_target(q_r)
+        else:
+            gov.set_target_pose(pose)
+        q_r = gov.q_r
+        worst = np.zeros(4)
+        range_margin = min_obstacle = min_self = math.inf
+        history = []
+        stop_at = int(round(duration / DT))
+        k = 0
+        while k < stop_at:
+            q, dq = plant.measure()
+            gov.step(q, dq, DT)
+            tau = gov.torque(q, dq)
+            pin.forwardKinematics(model, data, q, dq)
+            twist = pin.getFrameVelocity(model, data, self.ee, pin.LOCAL_WORLD_ALIGNED)
+            ratios = (
+                np.max(np.abs(tau) / robot.tau_max),
+                np.max(np.abs(dq) / robot.dq_max),
+                np.linalg.norm(twist.linear) / CFG.ee_speed.v_max,
+                np.linalg.norm(twist.angular) / CFG.ee_speed.omega_max,
+            )
+            worst = np.maximum(worst, ratios)
+            range_margin = min(range_margin, float(np.min(np.minimum(q - robot.q_min, robot.q_max - q))))
+            if self.monitor is not None and k % monitor_stride == 0:
+                d_o, d_s = self.monitor.min_distances(q)
+                min_obstacle, min_self = min(min_obstacle, d_o), min(min_self, d_s)
+            plant.step(tau)
+            k += 1
+            if k % 100 == 0:
+                history.append(gov.q_v)
+                if np.max(np.abs(gov.q_v - q_r)) < REACHED:
+                    stop_at = min(stop_at, k + int(round(extra / DT)))
+        q_v = gov.q_v
+        drift = float(np.max(np.abs(history[-1] - history[-6]))) if len(history) > 5 else math.inf
+        return Run(q_r, q_v, plant.state[0], k * DT, bool(np.max(np.abs(q_v - q_r)) < REACHED), drift,
+                   *worst.tolist(), range_margin, min_obstacle, min_self)
+
+
+def run_all(jobs, *, payload=1.0, scene_factory=None, obstacles=None, config=CFG, **kwargs) -> list[Run]:
+    """Run ``jobs`` (list of dicts of Worker.run arguments) on the thread pool."""
+    local = threading.local()
+
+    def one(job):
+        if not hasattr(local, "worker"):
+            local.worker = Worker(payload, scene_factory, obstacles, config)
+        return local.worker.run(**job, **kwargs)
+
+    with ThreadPoolExecutor(WORKERS) as pool:
+        return list(pool.map(one, jobs))
+
+
+def assert_within_limits(run: Run) -> None:
+    assert run.torque <= 1.0, f"commanded torque at {run.torque:.3f} of the limit"
+    assert run.joint_speed <= 1.0, f"joint speed at {run.joint_speed:.3f} of the limit"
+    assert run.ee_linear <= 1.0, f"EE speed at {run.ee_linear:.3f} of the limit"
+    assert run.ee_angular <= 1.0, f"EE angular speed at {run.ee_angular:.3f} of the limit"
+    assert run.range_margin >= 0.0, f"joint range exceeded by {-run.range_margin:.4f} rad"
+
+
+def random_targets(n: int, seed: int, admissible) -> list[np.ndarray]:
+    """n configurations drawn uniformly in the joint ranges shrunk by ζ_q that pass
+    ``admissible(q)``."""
+    rng = np.random.default_rng(seed)
+    lo = ROBOT.q_min + CFG.navigation.zeta_q
+    hi = ROBOT.q_max - CFG.navigation.zeta_q
+    out = []
+    while len(out) < n:
+        q = rng.uniform(lo, hi)
+        if admissible(q):
+            out.append(q)
+    return out
+
+
+def benchmark_scene():
+    return scenes.benchmark_scene()[0]
+
+
+# -- acceptance: closed loop -------------------------------------------------------------
+
+
+def test_free_space_random_targets_are_reached_within_limits():
+    # No repulsion at the target (self distance beyond ζ_s), so q_v can land on it.
+    targets = random_targets(20, 1, lambda q: ROBOT.min_self_distance(q) > CFG.self_collision.zeta)
+    runs = run_all([{"q_r": q, "duration": 6.0} for q in targets])
+    for i, run in enumerate(runs):
+        assert run.reached, f"target {i}: q_v {np.max(np.abs(run.q_v - run.q_r)):.2e} rad from q_r after {run.time} s"
+        assert_within_limits(run)
+
+
+def test_benchmark_scene_random_targets_never_penetrate():
+    """Steady-state admissible targets (every distance beyond its safety margin) in the §8
+    scene: coal sees no penetration; most are reached, the others stop at an admissible
+    approximation (a local minimum of the navigation field behind an obstacle)."""
+    scene = benchmark_scene()
+
+    def admissible(q):
+        return ROBOT.min_distance(q, scene) > CFG.obstacles.delta and ROBOT.min_self_distance(q) > CFG.self_collision.delta
+
+    targets = random_targets(20, 2, admissible)
+    runs = run_all([{"q_r": q, "duration": 6.0} for q in targets], scene_factory=benchmark_scene,
+                   obstacles=benchmark.OBSTACLES)
+    reached = sum(run.reached for run in runs)
+    settled = sum(run.drift < SETTLED and not run.reached for run in runs)
+    print(f"\nbenchmark scene: {reached} of {len(runs)} targets reached, {settled} settled at an "
+          f"approximation, {len(runs) - reached - settled} still moving after 6 s")
+    for i, run in enumerate(runs):
+        assert run.min_obstacle >= 0.0, f"target {i}: obstacle penetration {run.min_obstacle:.4f} m"
+        assert run.min_self >= 0.0, f"target {i}: self penetration {run.min_self:.4f} m"
+        assert_within_limits(run)
+    assert reached >= len(runs) // 2
+
+
+def _sphere(center, radius):
+    return {"kind": "sphere", "name": "sphere", "center": tuple(center), "radius": radius,
+            "speed": 0.0, "exempt": (), "group": "obstacles"}
+
+
+def _wall(normal, offset):
+    return {"kind": "wall", "name": "wall", "normal": tuple(normal), "offset": offset,
+            "speed": 0.0, "exempt": (), "group": "obstacles"}
+
+
+def _scene_of(obstacles):
+    def factory():
+        scene = erg.Scene()
+        benchmark.populate(scene, obstacles)
+        return scene
+
+    return factory
+
+
+_PLANT = Plant.panda()
+
+
+def _plant_ee_pose(q) -> np.ndarray:
+    """(4, 4) EE pose by Pinocchio on the plant's model (not erg)."""
+    model = _PLANT.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    return data.oMf[model.getFrameId("panda_hand_tcp")].homogeneous
+
+
+def _ee(q) -> np.ndarray:
+    return ROBOT.frame_placement(q, ROBOT.ee_frame)[:3, 3]
+
+
+def _joint_4_beyond_its_limit():
+    q_r = Q_START.copy()
+    q_r[3] = ROBOT.q_max[3] + 0.3
+    return q_r
+
+
+
+
+def test_inadmissible_targets_settle_admissible_near_them():
+    nav = CFG.navigation
+    # (1) beyond the upper limit of joint 4, in free space
+    [run] = run_all([{"q_r": _joint_4_beyond_its_limit(), "duration": 5.0}])
+    assert run.drift < SETTLED and not run.reached
+    assert ROBOT.q_max[3] - nav.zeta_q <= run.q_v[3] <= ROBOT.q_max[3] - 0.5 * nav.delta_q
+    others = np.arange(7) != 3
+    np.testing.assert_allclose(run.q_v[others], run.q_r[others], atol=REACHED)
+    assert_within_limits(run)
+
+    # (2) the target's EE inside a sphere; (3) the target's EE 5 cm beyond a wall
+    q_r = Q_START.copy()
+    q_r[0] += 1.5
+    normal = np.array((np.cos(1.5), np.sin(1.5), 0.0))  # horizontal, through the target's EE
+    for obstacles in ([_sphere(_ee(q_r), 0.08)], [_wall(normal, float(normal @ _ee(q_r)) - 0.05)]):
+        [run] = run_all([{"q_r": q_r, "duration": 7.0}], scene_factory=_scene_of(obstacles), obstacles=obstacles)
+        assert run.drift < SETTLED and not run.reached, obstacles[0]["kind"]
+        assert run.min_obstacle >= 0.0 and run.min_self >= 0.0
+        assert_within_limits(run)
+        d = ROBOT.min_distance(run.q_v, _scene_of(obstacles)())
+        assert CFG.obstacles.delta <= d <= CFG.obstacles.zeta, (obstacles[0]["kind"], d)
+        # near: the EE stopped within the influence margin of the obstacle's surface
+        assert np.linalg.norm(_ee(run.q_v) - _ee(q_r)) <= 0.08 + 0.05 + CFG.obstacles.zeta
+
+
+def test_saddle_behind_a_sphere_converges_with_circulation():
+    """Joint 1 swings the EE along an arc; a sphere sits on the arc half way, so the
+    attraction drives the hand straight into it."""
+    q_r = Q_START.copy()
+    q_r[0] = 2.2
+    mid = Q_START.copy()
+    mid[0] = 1.1
+    obstacles = [_sphere(_ee(mid), 0.05)]
+    assert CFG.navigation.circulation > 0.0
+    [run] = run_all([{"q_r": q_r, "duration": 6.0}], scene_factory=_scene_of(obstacles), obstacles=obstacles)
+    assert run.reached, np.max(np.abs(run.q_v - q_r))
+    assert run.min_obstacle >= 0.0 and run.min_self >= 0.0
+    assert_within_limits(run)
+
+
+def test_pose_targets_are_reached():
+    """20 reachable poses (forward kinematics of random admissible configurations), free
+    space, no payload mismatch: the plant's EE ends within 1 mm and 0.01 rad."""
+    targets = random_targets(20, 3, lambda q: ROBOT.min_self_distance(q) > CFG.self_collision.zeta)
+    poses = [ROBOT.frame_placement(q, ROBOT.ee_frame) for q in targets]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an unreachable pose warns: fail on it
+        runs = run_all([{"q_r": None, "pose": T, "duration": 6.0} for T in poses], payload=0.0, extra=0.8)
+    for i, (run, T) in enumerate(zip(runs, poses)):
+        assert run.reached, f"pose {i}: q_v {np.max(np.abs(run.q_v - run.q_r)):.2e} rad from the IK solution"
+        X = _plant_ee_pose(run.q)
+        assert np.linalg.norm(X[:3, 3] - T[:3, 3]) <= 1e-3, i
+        cos = (np.trace(X[:3, :3].T @ T[:3, :3]) - 1.0) / 2.0
+        assert math.acos(min(max(cos, -1.0), 1.0)) <= 0.01, i
+        assert_within_limits(run)

@@ -1,0 +1,285 @@
+"""The navigation field (DESIGN.md §3) and the governor's contract outside the closed loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import erg
+from erg import benchmark, scenes
+from erg.navigation import NavigationField, attraction, circulation, distance_repulsion, joint_range_repulsion
+
+ROBOT = erg.panda()
+CFG = erg.Config()
+Q_START = np.array(benchmark.Q_START)
+
+
+def random_configs(n, seed):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(ROBOT.q_min, ROBOT.q_max, size=(n, ROBOT.nq))
+
+
+# -- the parts, against their formulas -----------------------------------------------------
+
+
+def test_attraction_is_unit_far_and_proportional_near():
+    q_v = np.zeros(7)
+    far = np.full(7, 1.0)
+    np.testing.assert_allclose(np.linalg.norm(attraction(q_v, far, 0.05)), 1.0)
+    near = np.full(7, 0.001)
+    np.testing.assert_allclose(attraction(q_v, near, 0.05), near / 0.05)
+    np.testing.assert_array_equal(attraction(q_v, q_v, 0.05), 0.0)
+
+
+def test_joint_range_repulsion_formula():
+    lo, hi = ROBOT.q_min, ROBOT.q_max
+    zq, dq = 0.3, 0.05
+    q = (lo + hi) / 2
+    np.testing.assert_array_equal(joint_range_repulsion(q, lo, hi, zq, dq), 0.0)
+    q_low = lo + dq  # at the static margin: 1, pushing up
+    np.testing.assert_allclose(joint_range_repulsion(q_low, lo, hi, zq, dq), 1.0)
+    q_high = hi - 0.2  # inside the influence margin of the upper limit
+    np.testing.assert_allclose(joint_range_repulsion(q_high, lo, hi, zq, dq), -(zq - 0.2) / (zq - dq))
+
+
+def test_repulsion_matches_a_loop_over_pairs():
+    """Vectorized field == the definition written pair by pair."""
+    scene, _ = scenes.benchmark_scene()
+    groups = {o["id"]: o["group"] for o in scene.obstacles()}
+    assert "humans" in groups.values()
+    field = NavigationField(ROBOT, scene, CFG)
+    for q_v in [Q_START, *random_configs(20, 0)]:
+        value = field.evaluate(q_v, Q_START)
+        pairs = ROBOT.distances(q_v, scene)
+        expected = np.zeros(7)
+        for kind, other, d, g in zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"]):
+            table = CFG.self_collision if kind == 1 else getattr(CFG, groups[other])
+            if d < table.zeta and np.linalg.norm(g) > 0:
+                expected += (table.zeta - d) / (table.zeta - table.delta) * g / np.linalg.norm(g)
+        np.testing.assert_allclose(value.repulsion, expected, atol=1e-12)
+        np.testing.assert_allclose(
+            value.rho, value.attraction + value.joint_range + value.repulsion + value.circulation
+        )
+
+
+def test_humans_use_their_own_margins():
+    """Pairs with an obstacle of group "humans" take [humans] ζ, δ (a stand-in robot and
+    scene, to pin the numbers)."""
+
+    class Scene:
+        def obstacles(self):
+            return [{"id": 0, "group": "obstacles"}, {"id": 1, "group": "humans"}]
+
+    class Robot:
+        nq, q_min, q_max = 2, np.array([-3.0, -3.0]), np.array([3.0, 3.0])
+
+        def distances(self, q, scene):
+            return {"kind": np.array([0, 0, 1]), "other": np.array([0, 1, 0]),
+                    "distance": np.array([0.1, 0.1, 0.03]), "gradient": np.eye(3, 2)}
+
+    value = NavigationField(Robot(), Scene(), CFG).evaluate(np.zeros(2), np.zeros(2))
+    ob, hu = CFG.obstacles, CFG.humans
+    expected = [(ob.zeta - 0.1) / (ob.zeta - ob.delta), (hu.zeta - 0.1) / (hu.zeta - hu.delta)]
+    np.testing.assert_allclose(value.repulsion, expected)  # the self pair has no gradient
+
+
+def test_one_distance_call_per_evaluation():
+    scene, _ = scenes.benchmark_scene()
+
+    class Counting:
+        def __init__(self, robot):
+            self.robot, self.calls = robot, 0
+
+        def __getattr__(self, name):
+            return getattr(self.robot, name)
+
+        def distances(self, q, s):
+            self.calls += 1
+            return self.robot.distances(q, s)
+
+    robot = Counting(ROBOT)
+    field = NavigationField(robot, scene, CFG)
+    field.evaluate(Q_START, Q_START + 0.3)
+    field.evaluate(Q_START, Q_START + 0.3)
+    assert robot.calls == 2
+
+
+# -- circulation: never into an obstacle --------------------------------------------------
+
+
+def _active_gradients(q_v, scene):
+    """Gradients of the pairs within their influence margin (humans: the largest ζ)."""
+    pairs = ROBOT.distances(q_v, scene)
+    zeta = np.where(pairs["kind"] == 1, CFG.self_collision.zeta, CFG.obstacles.zeta)
+    humans = [o["id"] for o in scene.obstacles() if o["group"] == "humans"]
+    zeta = np.where((pairs["kind"] == 0) & np.isin(pairs["other"], humans), CFG.humans.zeta, zeta)
+    return pairs["gradient"][pairs["distance"] < zeta]
+
+
+def test_circulation_never_points_into_an_active_obstacle():
+    """∇d · ρ_circ >= 0 (in fact 0) for every pair within its influence margin, in the
+    benchmark scene, at random configurations and targets."""
+    scene, _ = scenes.benchmark_scene()
+    field = NavigationField(ROBOT, scene, CFG.updated({"navigation": {"circulation": 2.0}}))
+    rng = np.random.default_rng(4)
+    exercised = 0
+    for q_v in random_configs(300, 5):
+        value = field.evaluate(q_v, rng.uniform(ROBOT.q_min, ROBOT.q_max))
+        grads = _active_gradients(q_v, scene)
+        circ = value.circulation
+        if np.linalg.norm(circ) > 0:
+            exercised += 1
+        assert np.all(grads @ circ >= -1e-9 * np.linalg.norm(grads, axis=1) * np.linalg.norm(circ) - 1e-15)
+    assert exercised > 50
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 12), st.integers(0, 2**32 - 1))
+def test_circulation_is_tangent_to_every_constraint(m, seed):
+    rng = np.random.default_rng(seed)
+    normals = rng.standard_normal((m, 7))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    att = rng.standard_normal(7)
+    circ = circulation(att, normals, 1.5, 0.5)
+    assert np.all(np.abs(normals @ circ) <= 1e-9 * max(np.linalg.norm(circ), 1.0))
+    # parallel to the tangential part of the attraction: no new equilibria
+    t = att - np.linalg.pinv(normals) @ (normals @ att)
+    assert abs(np.linalg.norm(circ) * np.linalg.norm(t) - circ @ t) <= 1e-9 * max(np.linalg.norm(t), 1.0)
+
+
+def test_circulation_escapes_a_near_saddle_and_vanishes_at_it():
+    g = np.zeros(7)
+    g[0] = 1.0
+    att = -g.copy()
+    att[1] = 0.05  # the attraction points almost straight into the obstacle
+    circ = circulation(att, g[None, :], 1.0, 0.5)
+    # the tangential part (0.05) is amplified to the circulation's ~0.5 · |att| / 0.1 · 0.05
+    assert circ[1] > 0.2 and circ[0] == 0.0
+    np.testing.assert_array_equal(circulation(-g, g[None, :], 1.0, 0.5), 0.0)
+    np.testing.assert_array_equal(circulation(att, np.zeros((0, 7)), 1.0, 0.5), 0.0)
+    np.testing.assert_array_equal(circulation(att, g[None, :], 0.0, 0.5), 0.0)
+
+
+def test_distance_repulsion_amplitude_and_zero_gradients():
+    amp, direction = distance_repulsion(np.array([[3.0, 4.0], [0.0, 0.0]]), np.array([0.01, 0.0]), 0.15, 0.01)
+    np.testing.assert_allclose(amp, [1.0, 0.15 / 0.14])
+    np.testing.assert_allclose(direction, [[0.6, 0.8], [0.0, 0.0]])
+
+
+# -- the governor outside the loop ---------------------------------------------------------
+
+
+@pytest.fixture
+def gov():
+    scene, _ = scenes.benchmark_scene()
+    g = erg.Governor(ROBOT, scene, CFG)
+    g.reset(Q_START)
+    g.set_target(Q_START + 0.2)
+    return g
+
+
+def _state(g):
+    return g.q_v, g.q_r
+
+
+@pytest.mark.parametrize("bad", [np.zeros(6), np.full(7, np.nan), "abc", np.zeros((7, 1)), [1, 2, None, 4, 5, 6, 7]])
+def test_bad_input_raises_and_keeps_state(gov, bad):
+    before = _state(gov)
+    with pytest.raises(ValueError):
+        gov.step(bad, np.zeros(7), 1e-3)
+    with pytest.raises(ValueError):
+        gov.step(Q_START, bad, 1e-3)
+    with pytest.raises(ValueError):
+        gov.set_target(bad)
+    with pytest.raises(ValueError):
+        gov.set_target_pose(bad)
+    for dt in (0.0, -1e-3, np.nan, "1"):
+        with pytest.raises(ValueError):
+            gov.step(Q_START, np.zeros(7), dt)
+    for a, b in zip(before, _state(gov)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_non_rigid_pose_is_refused(gov):
+    before = _state(gov)
+    pose = ROBOT.frame_placement(Q_START, ROBOT.ee_frame)
+    pose[:3, :3] *= 1.1
+    with pytest.raises(ValueError, match="orthonormal"):
+        gov.set_target_pose(pose)
+    for a, b in zip(before, _state(gov)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_unreachable_pose_warns_and_targets_the_closest(gov):
+    pose = np.eye(4)
+    pose[:3, 3] = (3.0, 0.0, 0.5)
+    with pytest.warns(RuntimeWarning, match="unreachable|not reached|closest"):
+        result = gov.set_target_pose(pose)
+    assert not result.reached
+    np.testing.assert_array_equal(gov.q_r, result.q)
+    assert gov.last_ik is result and gov.info["ik"] is result
+
+
+def test_dsm_failure_leaves_q_v_alone(gov):
+    before = gov.q_v
+
+    def boom(*args):
+        raise RuntimeError("DSM failed")
+
+    gov.dsm.evaluate = boom
+    with pytest.raises(RuntimeError):
+        gov.step(Q_START, np.zeros(7), 1e-3)
+    np.testing.assert_array_equal(gov.q_v, before)
+
+
+def test_step_lands_on_the_target_instead_of_passing_it():
+    g = erg.Governor(ROBOT, None, CFG)
+    g.reset(Q_START)
+    target = Q_START.copy()
+    target[0] += 0.01
+    g.set_target(target)
+    q_v = g.step(Q_START, np.zeros(7), 1.0)  # Δ·dt ≈ 1 rad ≫ the 0.01 rad left
+    np.testing.assert_array_equal(q_v, target)
+    assert g.info["at_target"]
+
+
+def test_step_info_and_two_crossings(gov):
+    """One step: the field's distance call and the DSM's evaluation, nothing else in Rust."""
+    calls = []
+    robot = gov.field.robot
+
+    class Spy:
+        def __getattr__(self, name):
+            calls.append(name)
+            return getattr(robot, name)
+
+    gov.field.robot = Spy()
+    core = gov.dsm._core
+
+    class CoreSpy:
+        def evaluate(self, *args):
+            calls.append("dsm")
+            return core.evaluate(*args)
+
+    gov.dsm._core = CoreSpy()
+    q_v = gov.step(Q_START, np.zeros(7), 1e-3)
+    assert calls == ["distances", "dsm"]
+    info = gov.info
+    assert info["delta"] >= 0.0
+    np.testing.assert_allclose(q_v, Q_START + 1e-3 * info["delta"] * info["rho"], atol=1e-15)
+    assert set(info["classes"]) >= {"torque", "joint_position", "obstacles", "self_collision", "terminal"}
+    assert info["limiting_class"] in info["classes"]
+    assert 0.0 < info["dsm_share"] <= 1.0 and info["compute_time"] > 0.0
+
+
+def test_torque_is_pd_plus_gravity(gov):
+    q = Q_START + 0.01
+    dq = np.full(7, 0.1)
+    expected = CFG.gains.kp * (gov.q_v - q) - CFG.gains.kd * dq + ROBOT.gravity(q)
+    np.testing.assert_allclose(gov.torque(q, dq), expected)
+
+
+def test_exported():
+    assert erg.Governor is erg.governor.Governor and "Governor" in erg.__all__
