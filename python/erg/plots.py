@@ -161,7 +161,7 @@ def _shape_segments(robot, q, shapes):
         else:
             a, b = s["p0"], s["p1"]
         segs.append([T[:3, :3] @ a + T[:3, 3], T[:3, :3] @ b + T[:3, 3]])
-        radii.append(s["radius"] if "radius" in s else float(np.min(s["half_extents"])))
+        radii.append(s["radius"])
     return np.array(segs), np.array(radii)
 
 
