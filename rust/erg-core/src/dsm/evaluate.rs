@@ -1,6 +1,7 @@
 use super::distance_bounds::{DistanceBounds, DISTANCE_CLASSES};
 use super::energy::energy_threshold;
 use super::lever::lever_arms;
+use super::pair_screen::PairScreen;
 use super::report::{Class, DsmReport, CLASSES};
 use super::settings::{DsmSettings, EnergyMax, Mode};
 use crate::algorithms::{crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl, solve_ddq_impl, world_inertias_impl};
@@ -31,6 +32,7 @@ pub struct Dsm {
     steps: usize,
     data: Data,
     distances: Option<DistanceWorkspace>,
+    screen: Option<PairScreen>,
     lever: Vec<f64>,
     lever_finite: bool,
     lever_sum: f64,
@@ -83,6 +85,7 @@ impl Dsm {
             steps,
             data: Data::new(model),
             distances: geometry.map(|g| DistanceWorkspace::new(model, g)),
+            screen: geometry.map(|g| PairScreen::new(model, g)),
             lever_finite: lever.iter().all(|r| r.is_finite()),
             lever,
             lever_sum,
@@ -133,8 +136,9 @@ impl Dsm {
     /// # Performance
     /// `N + 1` samples of forward kinematics, gravity and the end-effector twist, `N` of
     /// RNEA, CRBA and a Cholesky solve, plus the distance classes. In exact mode a pair
-    /// is skipped only when a bounding-sphere lower bound shows it cannot lower its
-    /// class's running minimum, which changes nothing. No allocation.
+    /// is skipped only when a lower bound (carried from an epoch sample by lever arms,
+    /// then its bounding spheres) shows it cannot lower its class's running minimum,
+    /// which changes nothing. No allocation.
     #[allow(clippy::too_many_arguments)]
     pub fn evaluate(
         &mut self,
@@ -166,6 +170,9 @@ impl Dsm {
         self.dq.copy_from_slice(dq);
         let mut run = [Running::NONE; 9];
         self.bounds.reset();
+        if let Some(screen) = self.screen.as_mut() {
+            screen.reset();
+        }
         let mut energy_terminal = 0.0;
         for k in 0..=steps {
             let t = k as f64 * dt;
@@ -194,7 +201,7 @@ impl Dsm {
                 run[Class::EeLinearSpeed.index()].update(s.v_max - v.norm() - s.ee_linear.delta, k, None);
                 run[Class::EeAngularSpeed.index()].update(s.omega_max - twist.ang.norm() - s.ee_angular.delta, k, None);
             }
-            if let (Some(g), Some(ws)) = (geometry, self.distances.as_mut()) {
+            if let (Some(g), Some(ws), Some(screen)) = (geometry, self.distances.as_mut(), self.screen.as_mut()) {
                 let deltas = [s.obstacles.delta, s.humans.delta, s.self_collision.delta];
                 let check = stride > 1 && (k % stride == 0 || k == steps);
                 // Per class, the cutoff passed to the distance evaluation (shifted units):
@@ -213,7 +220,7 @@ impl Dsm {
                     // Every human shape also approaches at `human_speed`: a common shift.
                     let shift = s.human_speed * t;
                     let raw = PerClass { obstacles: cutoff[0], humans: cutoff[1] + shift, self_collision: cutoff[2] };
-                    let mins = min_distances(model, &self.data, g, scene, ws, t, &raw)?;
+                    let mins = screen.min_distances(model, &self.data, g, scene, ws, &self.q, t, &raw)?;
                     let found = [mins.obstacles, MinPair { value: mins.humans.value - shift, ..mins.humans }, mins.self_collision];
                     for c in 0..3 {
                         if cutoff[c] > f64::NEG_INFINITY {

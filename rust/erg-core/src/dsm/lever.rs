@@ -14,25 +14,45 @@ use crate::model::{JointKind, Model};
 /// `r`, dimension `nq` (m/rad or 1); `+inf` where a prismatic joint with an unbounded
 /// range lies between the joint and a shape.
 pub fn lever_arms(model: &Model, geometry: &RobotGeometry) -> Vec<f64> {
-    let n = model.nq();
-    let mut r = vec![0.0_f64; n];
-    for shape in &geometry.shapes {
+    let mut r = vec![0.0_f64; model.nq()];
+    for (shape, arms) in geometry.shapes.iter().zip(shape_lever_arms(model, geometry)) {
         let Some(body) = shape.body else { continue };
-        let sphere = shape.local.bounding_sphere();
-        let chain = &model.supports[body];
-        // Walking up from the shape's body: reach from each joint origin to the shape.
-        let mut reach = sphere.center.norm() + sphere.radius;
-        for &j in chain.iter().rev() {
-            let joint = &model.joints[j];
-            r[j] = r[j].max(match joint.kind {
-                JointKind::Revolute => reach,
-                JointKind::Prismatic => 1.0,
-            });
-            reach += joint.placement.trans.norm();
-            if joint.kind == JointKind::Prismatic {
-                reach += joint.q_min.abs().max(joint.q_max.abs());
-            }
+        for (&j, arm) in model.supports[body].iter().zip(arms) {
+            r[j] = r[j].max(arm);
         }
     }
     r
+}
+
+/// The lever arms of each robot shape alone: for shape `s`, entry `i` bounds how fast
+/// its points move per unit speed of the `i`-th joint of its supporting chain
+/// (`model.supports[body]`, root first), by the same argument as [`lever_arms`].
+///
+/// # Returns
+/// One vector per shape, as long as its chain (empty for a shape on the fixed base).
+pub fn shape_lever_arms(model: &Model, geometry: &RobotGeometry) -> Vec<Vec<f64>> {
+    geometry
+        .shapes
+        .iter()
+        .map(|shape| {
+            let Some(body) = shape.body else { return Vec::new() };
+            let sphere = shape.local.bounding_sphere();
+            let chain = &model.supports[body];
+            let mut arms = vec![0.0; chain.len()];
+            // Walking up from the shape's body: reach from each joint origin to the shape.
+            let mut reach = sphere.center.norm() + sphere.radius;
+            for (i, &j) in chain.iter().enumerate().rev() {
+                let joint = &model.joints[j];
+                arms[i] = match joint.kind {
+                    JointKind::Revolute => reach,
+                    JointKind::Prismatic => 1.0,
+                };
+                reach += joint.placement.trans.norm();
+                if joint.kind == JointKind::Prismatic {
+                    reach += joint.q_min.abs().max(joint.q_max.abs());
+                }
+            }
+            arms
+        })
+        .collect()
 }

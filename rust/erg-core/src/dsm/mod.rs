@@ -9,11 +9,12 @@ mod distance_bounds;
 mod energy;
 mod evaluate;
 mod lever;
+mod pair_screen;
 mod report;
 mod settings;
 
 pub use energy::energy_threshold;
 pub use evaluate::{Dsm, Trajectory};
-pub use lever::lever_arms;
+pub use lever::{lever_arms, shape_lever_arms};
 pub use report::{Class, DsmReport, CLASSES};
 pub use settings::{ClassGains, DsmSettings, EnergyMax, Mode};

@@ -193,9 +193,25 @@ impl DistanceWorkspace {
         }
     }
 
-    /// A lower bound on `distance − speed · t` of `pair` from bounding spheres.
+    /// The layout stamp of the scene last synchronised with, `None` before any.
+    pub fn layout(&self) -> Option<u64> {
+        self.layout
+    }
+
+    /// Places the robot shapes and their bounding spheres for the poses in `data`
+    /// (after forward kinematics).
+    pub fn place(&mut self, geometry: &RobotGeometry, data: &Data) {
+        place_shapes(geometry, &data.body_poses, &mut self.placed);
+        for (b, p) in self.bounds.iter_mut().zip(self.placed.iter()) {
+            *b = p.bounding_sphere();
+        }
+    }
+
+    /// A lower bound on `distance − speed · t` of pair `k` from the bounding spheres of
+    /// the last [`place`](DistanceWorkspace::place).
     #[inline]
-    fn lower_bound(&self, scene: &Scene, pair: &Pair, t: f64) -> f64 {
+    pub fn pair_lower_bound(&self, scene: &Scene, k: usize, t: f64) -> f64 {
+        let pair = &self.pairs[k];
         let a = &self.bounds[pair.shape];
         match pair.kind {
             PairKind::Obstacle { index, .. } => {
@@ -209,11 +225,24 @@ impl DistanceWorkspace {
             PairKind::SelfCollision { other } => a.distance_lower_bound(&self.bounds[other]),
         }
     }
+
+    /// The speed bound of pair `k`'s other side (m/s; 0 for self pairs).
+    pub fn pair_speed(&self, scene: &Scene, k: usize) -> f64 {
+        pair_speed(scene, &self.pairs[k])
+    }
+
+    /// `distance − speed · t` of pair `k` for the shapes of the last
+    /// [`place`](DistanceWorkspace::place).
+    #[inline]
+    pub fn pair_value(&mut self, scene: &Scene, k: usize, t: f64) -> f64 {
+        let pair = self.pairs[k];
+        self.contact(scene, &pair).distance - pair_speed(scene, &pair) * t
+    }
 }
 
 /// Speed bound of the pair's other side (0 for self pairs).
 #[inline]
-fn speed(scene: &Scene, pair: &Pair) -> f64 {
+fn pair_speed(scene: &Scene, pair: &Pair) -> f64 {
     match pair.kind {
         PairKind::Obstacle { index, .. } => scene.obstacles()[index].speed,
         PairKind::SelfCollision { .. } => 0.0,
@@ -277,25 +306,22 @@ pub fn min_distances(
     cutoff: &PerClass<f64>,
 ) -> Result<PerClass<MinPair>> {
     ws.sync(model, geometry, scene)?;
-    place_shapes(geometry, &data.body_poses, &mut ws.placed);
-    for (b, p) in ws.bounds.iter_mut().zip(ws.placed.iter()) {
-        *b = p.bounding_sphere();
-    }
+    ws.place(geometry, data);
     let none = MinPair { value: f64::INFINITY, pair: None };
     let mut best = PerClass { obstacles: none, humans: none, self_collision: none };
     for k in 0..ws.pairs.len() {
-        let pair = ws.pairs[k];
-        let cut = *cutoff.get(&pair.kind);
+        let kind = ws.pairs[k].kind;
+        let cut = *cutoff.get(&kind);
         // A class with a −∞ cutoff is not wanted at all: skip it before any bound.
         if cut == f64::NEG_INFINITY {
             continue;
         }
-        let bound = ws.lower_bound(scene, &pair, t);
-        if bound >= cut || bound >= best.get(&pair.kind).value {
+        let bound = ws.pair_lower_bound(scene, k, t);
+        if bound >= cut || bound >= best.get(&kind).value {
             continue;
         }
-        let value = ws.contact(scene, &pair).distance - speed(scene, &pair) * t;
-        let slot = best.get_mut(&pair.kind);
+        let value = ws.pair_value(scene, k, t);
+        let slot = best.get_mut(&kind);
         if value < slot.value {
             *slot = MinPair { value, pair: Some(k) };
         }
