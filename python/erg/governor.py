@@ -119,8 +119,12 @@ class Governor:
 
     def set_target_pose(self, pose, **ik_options) -> ik.IKResult:
         """Set the target from an end-effector pose by kinematic inversion (DESIGN.md §5),
-        started from the current ``q_v`` and keeping ``navigation.delta_q`` from the joint
-        limits. Not a real-time call (a few ms).
+        started from the current ``q_v``. Not a real-time call (a few ms).
+
+        Joint-limit margin: the solution is sought ``navigation.zeta_q`` from the limits,
+        outside the joint-range repulsion, so that ``q_v`` can land on it exactly; only if
+        the pose cannot be reached there is it sought ``navigation.delta_q`` from them (the
+        static margin), and ``q_v`` then settles at an approximation within ``zeta_q``.
 
         Args:
             pose: (4, 4) world pose of the end-effector frame (a rigid transform).
@@ -132,7 +136,10 @@ class Governor:
         """
         self._require_reset()
         pose = ik.validate_pose(pose)
-        result = ik.solve_ik(self.robot, pose, self._q_v, margin=self.config.navigation.delta_q, **ik_options)
+        nav = self.config.navigation
+        result = ik.solve_ik(self.robot, pose, self._q_v, margin=nav.zeta_q, **ik_options)
+        if not result.reached:
+            result = ik.solve_ik(self.robot, pose, self._q_v, margin=nav.delta_q, **ik_options)
         self._q_r = result.q.copy()
         self.last_ik = result
         self.info["ik"] = result
@@ -163,6 +170,7 @@ class Governor:
             ValueError: on bad input (shape, NaN, dt <= 0); the state is unchanged. An
                 error raised by the DSM or the distance evaluation leaves ``q_v`` unchanged
                 too.
+            RuntimeError: before the first :meth:`reset`.
         """
         start = time.perf_counter()
         self._require_reset()
