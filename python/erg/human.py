@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -64,8 +64,11 @@ __all__ = [
     "Human",
     "Limb",
     "ScenarioHuman",
+    "halt_metrics",
     "halts",
+    "min_human_distance",
     "parse_humans",
+    "stopping_time",
 ]
 
 #: Upper-body key points, in array order.
@@ -206,6 +209,18 @@ def benchmark_keypoints() -> dict[str, np.ndarray]:
     return {k: np.array(v, dtype=np.float64) for k, v in points.items()}
 
 
+def min_human_distance(robot, q, scene) -> float:
+    """The smallest signed distance (m) between the robot at ``q`` and any person of
+    ``scene`` (``inf`` without people)."""
+    people = scene.human_ids
+    if not people:
+        return math.inf
+    limbs = np.concatenate([scene.human_shapes(h) for h in people])
+    d = robot.distances(q, scene)
+    mine = (d["kind"] == 0) & np.isin(d["other"], limbs)
+    return float(d["distance"][mine].min()) if mine.any() else math.inf
+
+
 # --------------------------------------------------------------------------
 # Halting: Δ = 0 freezes q_v; PD+g brings the arm to rest
 # --------------------------------------------------------------------------
@@ -259,6 +274,71 @@ def halts(t: np.ndarray, dq: np.ndarray, delta: np.ndarray, rest_speed: float = 
             speed_at_start=float(speed[a]),
         ))
     return out
+
+
+def stopping_time(robot, config, q, dq, q_v, rest_speed: float = REST_SPEED, horizon: float = 5.0) -> float | None:
+    """The controller model's prediction of how long PD+g takes to bring the arm to rest
+    from ``q``, ``dq`` with ``q_v`` frozen (what Δ = 0 does): the DSM's own closed-loop
+    rollout, run for ``horizon`` s.
+
+    Args:
+        robot: the controller's model.
+        config: an ``erg.Config`` (its gains and prediction step).
+        q, dq, q_v: (nq,) the state and the frozen reference when Δ reached 0.
+        rest_speed: at rest when every |q̇_i| stays below it, rad/s.
+        horizon: how far to predict, s.
+
+    Returns:
+        The time (s) from which every predicted joint speed stays below ``rest_speed``,
+        or None if the prediction has not come to rest within ``horizon``.
+    """
+    from .dsm import DynamicSafetyMargin
+
+    rollout = DynamicSafetyMargin(robot, None, config.updated({"prediction": {"horizon": horizon}}))
+    t, _, dq_pred, _ = rollout.predict(q, dq, q_v)
+    moving = np.flatnonzero(np.abs(dq_pred).max(axis=1) >= rest_speed)
+    if moving.size == 0:
+        return 0.0
+    return float(t[moving[-1] + 1]) if moving[-1] + 1 < t.size else None
+
+
+def halt_metrics(log: Mapping[str, np.ndarray], robot, config, rest_speed: float = REST_SPEED) -> dict:
+    """JSON-ready summary of the halts of a simulation log (``t``, ``q``, ``dq``,
+    ``q_v``, ``delta``).
+
+    Args:
+        log: the per-tick arrays of ``erg.sim.simulate``.
+        robot, config: the controller's model and configuration, for the predicted
+            stopping time (:func:`stopping_time`) of each halt.
+        rest_speed: at rest when every |q̇_i| is below it, rad/s.
+
+    Returns:
+        ``count``; ``rest_speed`` (rad/s); ``max_time_to_rest`` (s, measured, over the
+        halts in which the arm came to rest; None if none did); ``resumed_moving``
+        (halts that ended, Δ > 0 again, before the arm was at rest); ``never_at_rest``
+        (a final halt in which the arm was still moving at the end: 0 unless the run
+        ended too soon); ``halts``: every halt of at least 10 ms as a dict of
+        :class:`Halt` plus ``predicted_time_to_rest`` (s, the model's, from the state
+        when Δ reached 0).
+    """
+    t = log["t"]
+    found = halts(t, log["dq"], log["delta"], rest_speed)
+    rested = [h.time_to_rest for h in found if h.time_to_rest is not None]
+    listed = []
+    for h in found:
+        if (h.end if h.end is not None else float(t[-1])) - h.start < 0.01:
+            continue
+        k = int(np.searchsorted(t, h.start))
+        predicted = stopping_time(robot, config, log["q"][k], log["dq"][k], log["q_v"][k], rest_speed)
+        listed.append({**asdict(h), "predicted_time_to_rest": predicted})
+    return {
+        "count": len(found),
+        "rest_speed": rest_speed,
+        "max_time_to_rest": max(rested) if rested else None,
+        "resumed_moving": sum(h.rest is None and h.end is not None for h in found),
+        "never_at_rest": sum(h.rest is None and h.end is None for h in found),
+        "halts": listed,
+    }
 
 
 # --------------------------------------------------------------------------
