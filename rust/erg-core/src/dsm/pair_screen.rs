@@ -198,14 +198,14 @@ impl PairScreen {
     ) -> Result<PerClass<MinPair>> {
         ws.sync(model, geometry, scene)?;
         self.sync(model, geometry, ws);
-        let mut placed = false;
-        let largest = if self.epoch { self.update_travel(q) } else { f64::NAN };
-        if !(largest <= EPOCH_TRAVEL) {
+        let mut largest = if self.epoch { self.update_travel(q) } else { f64::NAN };
+        if largest <= EPOCH_TRAVEL {
+            ws.new_configuration();
+        } else {
             ws.place(geometry, data);
-            placed = true;
             self.start_epoch(scene, ws, q, t);
+            largest = 0.0;
         }
-        let largest = if placed { 0.0 } else { largest };
         let since = t - self.t_e;
         let cut = [cutoff.obstacles, cutoff.humans, cutoff.self_collision];
         let none = MinPair { value: f64::INFINITY, pair: None };
@@ -233,10 +233,7 @@ impl PairScreen {
                 if screened >= cut || screened > best.value {
                     continue;
                 }
-                if !placed {
-                    ws.place(geometry, data);
-                    placed = true;
-                }
+                ws.place_pair(geometry, data, p);
                 let gained = travel - self.speed[p] * since;
                 let lb = ws.pair_lower_bound(scene, p, t);
                 if lb >= cut || lb > best.value {

@@ -108,6 +108,10 @@ pub struct DistanceWorkspace {
     layout: Option<u64>,
     placed: Vec<Rounded>,
     bounds: Vec<BoundingSphere>,
+    /// Per shape, the configuration count at which `placed` and `bounds` were last
+    /// written ([`place_pair`](DistanceWorkspace::place_pair) places lazily).
+    placed_at: Vec<u64>,
+    configuration: u64,
     pairs: Vec<Pair>,
     results: Vec<PairDistance>,
     gradients: Vec<f64>,
@@ -124,6 +128,8 @@ impl DistanceWorkspace {
             layout: None,
             placed,
             bounds: vec![BoundingSphere { center: Vector3::zeros(), radius: 0.0 }; n],
+            placed_at: vec![0; n],
+            configuration: 0,
             pairs: Vec::new(),
             results: Vec::new(),
             gradients: Vec::new(),
@@ -177,7 +183,8 @@ impl DistanceWorkspace {
         &self.gradients
     }
 
-    /// The robot shapes placed in the world by the last evaluation.
+    /// The robot shapes placed in the world by the last evaluation (after a DSM
+    /// evaluation, which places lazily, only the shapes its screen let through are current).
     pub fn placed_shapes(&self) -> &[Rounded] {
         &self.placed
     }
@@ -205,10 +212,46 @@ impl DistanceWorkspace {
         for (b, p) in self.bounds.iter_mut().zip(self.placed.iter()) {
             *b = p.bounding_sphere();
         }
+        self.configuration += 1;
+        self.placed_at.fill(self.configuration);
+    }
+
+    /// Forgets the placement: the poses in `data` are about to change, and
+    /// [`place_pair`](DistanceWorkspace::place_pair) will place shapes anew.
+    pub fn new_configuration(&mut self) {
+        self.configuration += 1;
+    }
+
+    /// Places the two shapes of pair `k` (and their bounding spheres) for the poses in
+    /// `data`, unless already placed since the last
+    /// [`new_configuration`](DistanceWorkspace::new_configuration).
+    ///
+    /// # Performance
+    /// Only the shapes a pair screen lets through are transformed.
+    #[inline]
+    pub fn place_pair(&mut self, geometry: &RobotGeometry, data: &Data, k: usize) {
+        let pair = self.pairs[k];
+        self.place_shape(geometry, data, pair.shape);
+        if let PairKind::SelfCollision { other } = pair.kind {
+            self.place_shape(geometry, data, other);
+        }
+    }
+
+    fn place_shape(&mut self, geometry: &RobotGeometry, data: &Data, s: usize) {
+        if self.placed_at[s] == self.configuration {
+            return;
+        }
+        let shape = &geometry.shapes[s];
+        if let Some(b) = shape.body {
+            self.placed[s] = shape.local.transformed(&data.body_poses[b]);
+        }
+        self.bounds[s] = self.placed[s].bounding_sphere();
+        self.placed_at[s] = self.configuration;
     }
 
     /// A lower bound on `distance − speed · t` of pair `k` from the bounding spheres of
-    /// the last [`place`](DistanceWorkspace::place).
+    /// the last [`place`](DistanceWorkspace::place) or
+    /// [`place_pair`](DistanceWorkspace::place_pair).
     #[inline]
     pub fn pair_lower_bound(&self, scene: &Scene, k: usize, t: f64) -> f64 {
         let pair = &self.pairs[k];
@@ -232,7 +275,7 @@ impl DistanceWorkspace {
     }
 
     /// `distance − speed · t` of pair `k` for the shapes of the last
-    /// [`place`](DistanceWorkspace::place).
+    /// [`place`](DistanceWorkspace::place) or [`place_pair`](DistanceWorkspace::place_pair).
     #[inline]
     pub fn pair_value(&mut self, scene: &Scene, k: usize, t: f64) -> f64 {
         let pair = self.pairs[k];
