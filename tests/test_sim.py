@@ -23,6 +23,9 @@ RUNS = {
     "walls": (5.0, 0),
     "pose": (8.0, 2),
     "infeasible": (8.0, 0),
+    # people (tests/test_human.py checks the waiting, halting and distances)
+    "human-pass": (7.0, 1),
+    "human-approach": (9.0, 4),
 }
 
 
@@ -181,7 +184,7 @@ def test_malformed_files_name_the_field(tmp_path, old, new, message):
 def test_invalid_toml_and_unknown_names(tmp_path):
     with pytest.raises(ValueError, match="invalid TOML"):
         scenarios.load(_write(tmp_path, "[scenario\n"))
-    with pytest.raises(ValueError, match="no built-in scenario of that name; built-in: infeasible, obstacles"):
+    with pytest.raises(ValueError, match="no built-in scenario of that name; built-in: human-approach, human-pass, infeasible, obstacles"):
         scenarios.load("no-such-scenario")
     with pytest.raises(ValueError, match="duration must be > 0"):
         scenarios.load("reach").with_duration(-1.0)

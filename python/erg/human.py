@@ -51,6 +51,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from . import benchmark
+from ._core import Scene
+from .dsm import DynamicSafetyMargin
 
 if TYPE_CHECKING:
     from .scenarios import Track
@@ -292,8 +294,6 @@ def stopping_time(robot, config, q, dq, q_v, rest_speed: float = REST_SPEED, hor
         The time (s) from which every predicted joint speed stays below ``rest_speed``,
         or None if the prediction has not come to rest within ``horizon``.
     """
-    from .dsm import DynamicSafetyMargin
-
     rollout = DynamicSafetyMargin(robot, None, config.updated({"prediction": {"horizon": horizon}}))
     t, _, dq_pred, _ = rollout.predict(q, dq, q_v)
     moving = np.flatnonzero(np.abs(dq_pred).max(axis=1) >= rest_speed)
@@ -394,6 +394,7 @@ def parse_humans(entries: object, field: str = "humans") -> tuple[ScenarioHuman,
     Raises:
         ValueError: naming the bad field (and every waypoint's pose is checked).
     """
+    # erg.scenarios imports this module, so its helpers are imported on use.
     from .scenarios import Track, _Bad, _list_of_tables, _nonnegative, _point, _string, _table
 
     out = []
@@ -443,8 +444,6 @@ def parse_humans(entries: object, field: str = "humans") -> tuple[ScenarioHuman,
 
 def _check_poses(person: ScenarioHuman, field: str) -> None:
     """The scene's own checks (coincident capsule ends, ...) on every waypoint."""
-    from ._core import Scene
-
     scene = Scene()
     try:
         hid = person.add_to(scene)

@@ -3,8 +3,9 @@ backend (no display needed).
 
 :func:`save_plots` writes them all; each ``plot_*`` function returns one figure:
 joint positions, torques and joint speeds against their limits, end-effector speed,
-minimum obstacle and self distance against the margins, Δ with the limiting class, and
-a 3-D view of the arm, the obstacles and the end-effector path at a few instants.
+minimum obstacle and self distance against the margins, Δ with the limiting class, with
+people the minimum robot–person distance and Δ with the halts, and a 3-D view of the
+arm, the obstacles and the end-effector path at a few instants.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ __all__ = [
     "plot_delta",
     "plot_distances",
     "plot_ee_speed",
+    "plot_humans",
     "plot_joint_positions",
     "plot_joint_speeds",
     "plot_torques",
@@ -121,6 +123,26 @@ def plot_distances(result):
     _against_limit(b, log["t"], log["min_self_distance"], 0.0, cfg.self_collision.delta, "self", "m", True)
     b.set_xlabel("t (s)")
     fig.suptitle("minimum signed distance")
+    fig.tight_layout()
+    return fig
+
+
+def plot_humans(result):
+    """Minimum robot–person distance with 0 and the margin δ_h, and Δ, with the
+    stretches of Δ = 0 (the arm halted) shaded on both."""
+    log, cfg = result.log, result.scenario.config
+    t, delta = log["t"], log["delta"]
+    fig, (a, b) = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    _against_limit(a, t, log["min_human_distance"], 0.0, cfg.humans.delta, "robot–person", "m", True)
+    b.plot(t, delta, linewidth=1.2)
+    b.set_ylabel("Δ (rad/s)")
+    b.grid(alpha=0.3)
+    for ax in (a, b):
+        ax.fill_between(t, 0, 1, where=delta <= 0.0, transform=ax.get_xaxis_transform(),
+                        color="tab:gray", alpha=0.2, linewidth=0, label="halted (Δ = 0)")
+    b.legend(loc="best", fontsize=7)
+    b.set_xlabel("t (s)")
+    fig.suptitle(f"people (approach speed bound {cfg.humans.approach_speed:g} m/s)")
     fig.tight_layout()
     return fig
 
@@ -294,6 +316,8 @@ def save_plots(result, out_dir: str | Path) -> list[Path]:
         "delta": plot_delta(result),
         "arm_3d": plot_arm_3d(result, robot),
     }
+    if np.any(np.isfinite(result.log["min_human_distance"])):
+        figures["humans"] = plot_humans(result)
     paths = []
     for name, fig in figures.items():
         path = out / f"{name}.png"

@@ -4,7 +4,8 @@ Each control tick of ``DT`` = 1 ms, at time ``t = k·DT``:
 
 1. the scripted references due by ``t`` are given to the governor (``set_target`` or
    ``set_target_pose``: the kinematic inversion runs here, outside the timed part);
-2. every scripted obstacle is moved to its place at ``t`` (``scene.update``);
+2. every scripted obstacle is moved to its place at ``t`` (``scene.update``), every
+   person to their key points at ``t`` (``scene.update_human``);
 3. the controller reads the measured state (noisy, delayed: ``Plant.measure``) and runs
    ``gov.step`` then ``gov.torque`` — the timed part, what a real 1 kHz loop pays;
 4. the true state at ``t`` is logged with the commanded torque, and the plant
@@ -28,6 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .governor import Governor
+from .human import halt_metrics, min_human_distance
 from .ik import _rotation_vector
 from .scenarios import Scenario
 
@@ -44,6 +46,7 @@ CLASSES = {
     "ee_linear_speed": "m/s",
     "ee_angular_speed": "rad/s",
     "obstacles": "m",
+    "humans": "m",
     "self_collision": "m",
 }
 
@@ -61,7 +64,8 @@ class SimResult:
         metrics: JSON-ready summary: ``classes`` (per class: unit, limit, worst margin
             and when, violations and the first one), ``violations`` (total),
             ``target`` (reached / settled and when), ``step_time`` (s), ``limiting``
-            (fraction of ticks each class limited Δ).
+            (fraction of ticks each class limited Δ), ``halts`` (the stretches of
+            Δ = 0 and the time to rest, ``erg.human.halt_metrics``).
     """
 
     scenario: Scenario
@@ -98,7 +102,8 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
         ``tau_applied`` (N, n) commanded and (clipped) applied torque, N·m; ``delta``
         (N,) Δ, rad/s; ``delta_classes`` (N, C) every Δ_c, in the order of
         ``class_names`` (C,); ``limiting`` (N,) index into ``class_names`` of the class
-        that limited Δ; ``min_obstacle_distance``, ``min_self_distance`` (N,) m;
+        that limited Δ; ``min_obstacle_distance`` (people included),
+        ``min_human_distance`` (people only, inf without), ``min_self_distance`` (N,) m;
         ``ee_position`` (N, 3) m; ``ee_linear_speed`` (N,) m/s; ``ee_angular_speed``
         (N,) rad/s; ``step_time`` (N,) s, wall time of ``gov.step`` + ``gov.torque``.
     """
@@ -106,6 +111,7 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
     plant = scenario.build_plant()
     scene, ids = scenario.build_scene()
     moving = [(oid, ob) for oid, ob in zip(ids, scenario.obstacles) if ob.motion is not None]
+    people = list(zip(scene.human_ids, scenario.humans))
     gov = Governor(robot, scene, scenario.config)
     plant.reset(scenario.initial_q)
     gov.reset(scenario.initial_q)
@@ -115,7 +121,7 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
     log = {
         "t": np.arange(n_ticks) * DT,
         **{k: np.empty((n_ticks, nq)) for k in ("q", "dq", "q_v", "q_r", "tau", "tau_applied")},
-        **{k: np.empty(n_ticks) for k in ("delta", "min_obstacle_distance", "min_self_distance",
+        **{k: np.empty(n_ticks) for k in ("delta", "min_obstacle_distance", "min_human_distance", "min_self_distance",
                                           "ee_linear_speed", "ee_angular_speed", "step_time")},
         "ee_position": np.empty((n_ticks, 3)),
         "limiting": np.empty(n_ticks, dtype=np.int64),
@@ -137,6 +143,8 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
         for oid, ob in moving:
             args = ob.scene_args(t)
             scene.update(oid, **{name: args[name] for name in ob.motion.values})
+        for hid, person in people:
+            scene.update_human(hid, person.keypoints_at(t))
 
         q_m, dq_m = plant.measure()
         t0 = time.perf_counter()
@@ -153,6 +161,7 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
         log["delta"][k] = info["delta"]
         log["q"][k], log["dq"][k], log["q_v"][k], log["q_r"][k], log["tau"][k] = q, dq, q_v, gov.q_r, tau
         log["min_obstacle_distance"][k] = robot.min_distance(q, scene)
+        log["min_human_distance"][k] = min_human_distance(robot, q, scene)
         log["min_self_distance"][k] = robot.min_self_distance(q)
         log["ee_position"][k] = robot.frame_placement(q)[:3, 3]
         twist = robot.frame_jacobian(q) @ dq
@@ -188,7 +197,8 @@ def _margins(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str,
         "joint_speed": ((robot.dq_max - np.abs(dq)).min(axis=1), "|dq| <= dq_max"),
         "ee_linear_speed": (ee.v_max - log["ee_linear_speed"], f"v_max = {ee.v_max:g} m/s"),
         "ee_angular_speed": (ee.omega_max - log["ee_angular_speed"], f"omega_max = {ee.omega_max:g} rad/s"),
-        "obstacles": (log["min_obstacle_distance"], "signed distance >= 0"),
+        "obstacles": (log["min_obstacle_distance"], "signed distance >= 0 (people included)"),
+        "humans": (log["min_human_distance"], "signed distance >= 0"),
         "self_collision": (log["min_self_distance"], "signed distance >= 0"),
     }
 
@@ -292,4 +302,5 @@ def _metrics(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str,
             "max": float(step.max()),
         },
         "limiting": {str(name): float(c) for name, c in zip(names, counts) if c > 0},
+        "halts": halt_metrics(log, robot, scenario.config),
     }

@@ -69,10 +69,8 @@ experiment, and it voids the guarantee.
 Malformed files raise ``ValueError`` naming the field, e.g.
 ``"my.toml: scenario obstacles[2].radius must be > 0, got -0.1"``.
 
-Adding a section (the people of a later issue, say ``[[humans]]`` with key-point
-trajectories): a parser beside :func:`_obstacle` that returns its own frozen record
-with a :class:`Track` of key points, a field on :class:`Scenario`, and the per-tick
-update in ``erg.sim``; :class:`Track` already interpolates arrays of any shape.
+People: ``[[humans]]`` entries, each an ``erg.Human`` with a key-point trajectory
+(schema: ``erg.human.parse_humans``), added after the obstacles and moved every tick.
 """
 
 from __future__ import annotations
@@ -92,6 +90,7 @@ import numpy as np
 from .. import benchmark
 from .._core import Scene
 from ..config import Config, _unknown_keys_message
+from ..human import ScenarioHuman, parse_humans
 from ..ik import validate_pose
 from ..robots import panda
 
@@ -360,6 +359,8 @@ class Scenario:
         references: the targets, by increasing time.
         expect: success criterion.
         source: the file it came from.
+        humans: the people (``[[humans]]``, ``erg.human.parse_humans``), moving along
+            their key-point trajectories.
     """
 
     name: str
@@ -373,6 +374,7 @@ class Scenario:
     references: tuple[Reference, ...]
     expect: Expect
     source: Path
+    humans: tuple[ScenarioHuman, ...] = ()
 
     def with_duration(self, duration: float) -> "Scenario":
         """The same scenario run for ``duration`` s (> 0) instead; references after it
@@ -390,16 +392,21 @@ class Scenario:
         return Plant.panda(**self.plant)
 
     def build_scene(self):
-        """A new ``erg.Scene`` with the obstacles; returns (scene, ids in obstacle order)."""
+        """A new ``erg.Scene`` with the obstacles, then the people (their ids:
+        ``scene.human_ids``, in ``humans`` order); returns (scene, obstacle ids in
+        obstacle order)."""
         scene = Scene()
-        return scene, [ob.add_to(scene) for ob in self.obstacles]
+        ids = [ob.add_to(scene) for ob in self.obstacles]
+        for person in self.humans:
+            person.add_to(scene)
+        return scene, ids
 
 
 # --------------------------------------------------------------------------
 # Parsing
 # --------------------------------------------------------------------------
 
-_SECTIONS = ("scenario", "config", "plant", "initial", "obstacles", "references", "expect")
+_SECTIONS = ("scenario", "config", "plant", "initial", "obstacles", "humans", "references", "expect")
 _SCENARIO_KEYS = ("name", "description", "duration", "robot", "scene")
 _PLANT_KEYS = (
     "payload_mass", "payload_com", "mass_scale", "viscous", "coulomb",
@@ -570,6 +577,7 @@ def parse(data: Mapping[str, Any], source: Path) -> Scenario:
         references=tuple(refs),
         expect=_expect(data.get("expect", {}), len(refs)),
         source=source,
+        humans=parse_humans(data.get("humans", [])),
     )
 
 
