@@ -305,3 +305,18 @@ def test_parse_humans_interpolates_the_key_points():
 def test_parse_humans_names_the_bad_field(entry, message):
     with pytest.raises(ValueError, match=message):
         parse_humans([entry])
+
+
+def test_the_navigation_field_repels_people_with_the_humans_margins(robot):
+    """A person 0.1–0.8 m from the arm: the limbs repel with [humans] ζ (0.8 m: active),
+    not with [obstacles] ζ (0.8 m too, but then [humans] ζ = 0.06 m: inactive)."""
+    from erg.navigation import NavigationField
+
+    scene = erg.Scene()
+    person = scene.add_human(Human(Human.from_benchmark().keypoints + (-0.2, 0.0, -0.4)))
+    near = min(min(_pair_distances(robot, Q, scene, i).values()) for i in scene.human_shapes(person))
+    assert 0.1 < near < 0.8
+    as_people = NavigationField(robot, scene, erg.Config(humans={"zeta": 0.8}, obstacles={"zeta": 0.1}))
+    as_obstacles = NavigationField(robot, scene, erg.Config(humans={"zeta": 0.06}, obstacles={"zeta": 0.8}))
+    assert as_people.evaluate(Q, Q).active_pairs > 0
+    assert as_obstacles.evaluate(Q, Q).active_pairs == 0
