@@ -85,7 +85,7 @@ impl Dsm {
             steps,
             data: Data::new(model),
             distances: geometry.map(|g| DistanceWorkspace::new(model, g)),
-            screen: geometry.map(|g| PairScreen::new(model, g)),
+            screen: geometry.map(|g| PairScreen::new(model, g, epoch_travel(&settings.mode))),
             lever_finite: lever.iter().all(|r| r.is_finite()),
             lever,
             lever_sum,
@@ -333,6 +333,17 @@ impl Dsm {
         let delta_q = s.joint_position.delta;
         let range = model.joints.iter().zip(q_v).map(|(j, &v)| (v - j.q_min).min(j.q_max - v) - delta_q);
         Ok(energy_threshold(&s.kp, range, self.lever_sum, obstacle_margin, self_margin))
+    }
+}
+
+/// The screen's epoch length (m of shape travel), measured best on the benchmark scene
+/// (instruction counts over 0.04–0.3 m):
+/// the exact mode screens every sample (short epochs keep the bounds tight), the fast
+/// mode only its check samples (an epoch per check would dominate).
+fn epoch_travel(mode: &Mode) -> f64 {
+    match mode {
+        Mode::Exact => 0.05,
+        Mode::Fast { .. } => 0.15,
     }
 }
 

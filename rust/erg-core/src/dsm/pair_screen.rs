@@ -3,11 +3,6 @@ use crate::error::Result;
 use crate::geometry::{DistanceWorkspace, Group, MinPair, PairKind, PerClass, RobotGeometry, Scene};
 use crate::model::{Data, Model};
 
-/// A new epoch starts once some robot shape may have moved this far (m) since the
-/// last one. Larger: fewer epochs (each costs a bounding-sphere bound of every pair
-/// and a sort) but looser screens; 5 cm measured best on the benchmark scene.
-const EPOCH_TRAVEL: f64 = 0.05;
-
 /// Absorbs rounding in the carried bounds (m): the closed-form distances are exact to
 /// ~1e-15 and the convex solver to ~1e-12, far below this.
 const SLACK: f64 = 1e-9;
@@ -58,11 +53,19 @@ pub(super) struct PairScreen {
     q_e: Vec<f64>,
     t_e: f64,
     epoch: bool,
+    /// A new epoch starts once some robot shape may have moved this far (m) since the
+    /// last one.
+    epoch_travel: f64,
 }
 
 impl PairScreen {
     /// A screen for `geometry` on `model` (no pair layout yet).
-    pub(super) fn new(model: &Model, geometry: &RobotGeometry) -> Self {
+    ///
+    /// # Arguments
+    /// * `epoch_travel` - the shape travel (m) after which a new epoch starts. Larger:
+    ///   fewer epochs (each bounds every pair by its bounding spheres and sorts) but
+    ///   looser screens in between.
+    pub(super) fn new(model: &Model, geometry: &RobotGeometry, epoch_travel: f64) -> Self {
         let (mut chain_joint, mut chain_lever, mut chain_start) = (Vec::new(), Vec::new(), Vec::new());
         for (shape, arms) in geometry.shapes.iter().zip(shape_lever_arms(model, geometry)) {
             chain_start.push(chain_joint.len());
@@ -92,6 +95,7 @@ impl PairScreen {
             q_e: vec![0.0; model.nq()],
             t_e: 0.0,
             epoch: false,
+            epoch_travel,
         }
     }
 
@@ -199,7 +203,7 @@ impl PairScreen {
         ws.sync(model, geometry, scene)?;
         self.sync(model, geometry, ws);
         let mut largest = if self.epoch { self.update_travel(q) } else { f64::NAN };
-        if largest <= EPOCH_TRAVEL {
+        if largest <= self.epoch_travel {
             ws.new_configuration();
         } else {
             ws.place(geometry, data);
