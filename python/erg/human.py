@@ -66,6 +66,7 @@ __all__ = [
     "Human",
     "Limb",
     "ScenarioHuman",
+    "benchmark_keypoints",
     "halt_metrics",
     "halts",
     "min_human_distance",
