@@ -189,6 +189,8 @@ impl PairScreen {
     /// A few operations per robot shape and per screened pair; bounding spheres and
     /// distances only for the pairs that pass. No allocation once synchronised.
     #[allow(clippy::too_many_arguments)]
+    // Kept out of the rollout loop: inlined, it costs the dynamics more than the call.
+    #[inline(never)]
     pub(super) fn min_distances(
         &mut self,
         model: &Model,
