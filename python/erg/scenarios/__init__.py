@@ -416,12 +416,19 @@ _OBSTACLE_KEYS = ("kind", "name", "speed", "exempt", "motion")
 
 
 def _benchmark_obstacles() -> list[Obstacle]:
-    """The DESIGN.md §8 scene (``erg.benchmark.OBSTACLES``) as scenario obstacles."""
+    """The DESIGN.md §8 scene's obstacles (``erg.benchmark.OBSTACLES`` but its person,
+    who is a human: :data:`_BENCHMARK_PERSON`) as scenario obstacles."""
     out = []
     for ob in benchmark.OBSTACLES:
+        if ob["group"] == "humans":
+            continue
         args = {name: check(ob[name], name) for name, check in _KINDS[ob["kind"]]}
         out.append(Obstacle(ob["kind"], ob["name"], args, ob["speed"], tuple(ob["exempt"]), None))
     return out
+
+
+# The DESIGN.md §8 person, standing still, as a ``[[humans]]`` entry.
+_BENCHMARK_PERSON = {"name": "benchmark person", "keypoints": "benchmark", "motion": [{"time": 0.0}]}
 
 
 def _motion(x: Any, field: str, kind: str) -> Track:
@@ -577,7 +584,7 @@ def parse(data: Mapping[str, Any], source: Path) -> Scenario:
         references=tuple(refs),
         expect=_expect(data.get("expect", {}), len(refs)),
         source=source,
-        humans=parse_humans(data.get("humans", [])),
+        humans=parse_humans(([_BENCHMARK_PERSON] if scene == "benchmark" else []) + list(data.get("humans", []))),
     )
 
 
