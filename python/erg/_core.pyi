@@ -1,0 +1,145 @@
+"""Type stubs of ``erg._core``, the PyO3 bindings over the Rust core (``rust/erg-py``).
+
+Arrays are float64 numpy arrays (anything array-like is accepted and converted);
+units are SI, angles in radians, world frame z up. Bad input raises ``ValueError``
+(``FileNotFoundError`` for missing files).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+_Array = npt.NDArray[np.float64]
+_ArrayLike = npt.ArrayLike
+_Path = str | os.PathLike[str]
+
+__version__: str
+
+class Robot:
+    """A robot arm: fixed kinematic and inertial model plus its workspace."""
+
+    @staticmethod
+    def from_urdf(
+        path: _Path,
+        locked_joints: Mapping[str, float] | None = None,
+        ee_frame: str | None = None,
+        srdf: _Path | None = None,
+        package_dirs: Sequence[_Path] | None = None,
+    ) -> Robot: ...
+    @property
+    def nq(self) -> int: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def frame_names(self) -> list[str]: ...
+    @property
+    def ee_frame(self) -> str: ...
+    @property
+    def q_min(self) -> _Array:
+        """(nq,) rad or m."""
+    @property
+    def q_max(self) -> _Array:
+        """(nq,) rad or m."""
+    @property
+    def dq_max(self) -> _Array:
+        """(nq,) rad/s or m/s."""
+    @property
+    def tau_max(self) -> _Array:
+        """(nq,) N·m or N."""
+    @property
+    def tau_min(self) -> _Array:
+        """(nq,) ``-tau_max``."""
+    @property
+    def mass(self) -> float:
+        """Total moving mass, kg."""
+    @property
+    def srdf(self) -> str | None: ...
+    def gravity(self, q: _ArrayLike) -> _Array:
+        """g(q), (nq,)."""
+    def rnea(self, q: _ArrayLike, dq: _ArrayLike, ddq: _ArrayLike) -> _Array:
+        """M q̈ + C q̇ + g, (nq,)."""
+    def nonlinear_effects(self, q: _ArrayLike, dq: _ArrayLike) -> _Array:
+        """C q̇ + g, (nq,)."""
+    def mass_matrix(self, q: _ArrayLike) -> _Array:
+        """M(q), (nq, nq) full symmetric."""
+    def forward_dynamics(self, q: _ArrayLike, dq: _ArrayLike, tau: _ArrayLike) -> _Array:
+        """q̈, (nq,)."""
+    def frame_placement(self, q: _ArrayLike, frame: str | None = None) -> _Array:
+        """(4, 4) world pose of a link frame (default: the end-effector)."""
+    def frame_jacobian(self, q: _ArrayLike, frame: str | None = None) -> _Array:
+        """(6, nq), world-aligned axes at the frame origin, rows [v; ω]."""
+    def with_payload(self, mass: float, com: _ArrayLike, inertia: _ArrayLike | None = None) -> Robot:
+        """A new Robot with a rigid payload on the end-effector link."""
+    def distances(self, q: _ArrayLike, scene: Scene | None = None) -> dict[str, Any]:
+        """Every robot–obstacle and self pair: ``kind``, ``shape``, ``link``, ``other``,
+        ``distance`` (P,), ``point_robot``, ``point_other``, ``normal`` (P, 3),
+        ``gradient`` (P, nq)."""
+    def min_distance(self, q: _ArrayLike, scene: Scene) -> float: ...
+    def min_self_distance(self, q: _ArrayLike) -> float: ...
+    @property
+    def shape_names(self) -> list[str]: ...
+    @property
+    def shape_links(self) -> list[str]: ...
+    @property
+    def shapes(self) -> list[dict[str, Any]]: ...
+    @property
+    def self_pairs(self) -> list[tuple[int, int]]: ...
+
+class Scene:
+    """Obstacles in the world frame with stable integer ids."""
+
+    def __init__(self) -> None: ...
+    def add_wall(self, normal: _ArrayLike, offset: float, *, speed: float = 0.0, exempt: Sequence[str] | None = None) -> int:
+        """A half-space; forbidden side ``normal·p > offset``."""
+    def add_sphere(self, center: _ArrayLike, radius: float, *, speed: float = 0.0, exempt: Sequence[str] | None = None) -> int: ...
+    def add_cylinder(self, p0: _ArrayLike, p1: _ArrayLike, radius: float, *, speed: float = 0.0, exempt: Sequence[str] | None = None) -> int:
+        """A finite cylinder with flat caps, axis from p0 to p1."""
+    def add_capsule(self, p0: _ArrayLike, p1: _ArrayLike, radius: float, *, speed: float = 0.0, exempt: Sequence[str] | None = None) -> int: ...
+    def add_box(self, pose: _ArrayLike, half_extents: _ArrayLike, *, speed: float = 0.0, exempt: Sequence[str] | None = None) -> int: ...
+    def update(
+        self,
+        id: int,
+        *,
+        normal: _ArrayLike | None = None,
+        offset: float | None = None,
+        center: _ArrayLike | None = None,
+        radius: float | None = None,
+        p0: _ArrayLike | None = None,
+        p1: _ArrayLike | None = None,
+        pose: _ArrayLike | None = None,
+        half_extents: _ArrayLike | None = None,
+        speed: float | None = None,
+    ) -> None:
+        """Moves or resizes an obstacle in place."""
+    def remove(self, id: int) -> None: ...
+    def add_human(self, human: Any, *, speed: float = 0.0, exempt: Sequence[str] | None = None) -> int:
+        """An ``erg.Human`` as one body of spheres and capsules in the human class."""
+    def update_human(self, id: int, keypoints: _ArrayLike) -> None:
+        """Moves a person to new key points (K, 3), in place; bad key points keep the pose."""
+    @property
+    def human_ids(self) -> list[int]: ...
+    def human_shapes(self, id: int) -> list[int]: ...
+    @property
+    def ids(self) -> list[int]: ...
+    def obstacles(self) -> list[dict[str, Any]]: ...
+    def __len__(self) -> int: ...
+    def __contains__(self, id: int) -> bool: ...
+
+class Dsm:
+    """The dynamic safety margin (``erg.DynamicSafetyMargin`` wraps it)."""
+
+    def __init__(self, robot: Robot, scene: Scene | None, settings: Mapping[str, Any]) -> None: ...
+    def evaluate(self, q: _ArrayLike, dq: _ArrayLike, q_v: _ArrayLike, record: bool = False) -> dict[str, Any]:
+        """Δ and its details; releases the GIL."""
+    def trajectory(self) -> tuple[_Array, _Array, _Array, _Array]:
+        """The last recorded prediction: t (N+1,), q, dq, tau (N+1, nq)."""
+    @property
+    def lever(self) -> _Array:
+        """(nq,) lever arms r_j bounding robot-point speeds, m/rad."""
