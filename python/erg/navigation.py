@@ -110,8 +110,9 @@ def distance_repulsion(gradient: np.ndarray, distance: np.ndarray, zeta, delta):
     """
     amplitude = np.maximum((zeta - distance) / (zeta - delta), 0.0)
     norm = np.sqrt(np.einsum("ij,ij->i", gradient, gradient))
-    inv = np.divide(1.0, norm, out=np.zeros_like(norm), where=norm > _GRADIENT_FLOOR)
-    return amplitude, gradient * inv[:, None]
+    # 1 / inf = 0: no direction for the gradients below the floor, without a masked divide.
+    norm[norm <= _GRADIENT_FLOOR] = np.inf
+    return amplitude, gradient * np.divide(1.0, norm, out=norm)[:, None]
 
 
 def circulation(rho_att: np.ndarray, normals: np.ndarray, amplitude: float, gain: float) -> np.ndarray:
@@ -211,6 +212,11 @@ class NavigationField:
         # Obstacle id -> class code (OBSTACLES or HUMANS); ids are never reused by a Scene,
         # so an id beyond the table means obstacles were added and the table is rebuilt.
         self._group = np.zeros(0, dtype=np.intp)
+        # Per-pair ζ and δ of the last pair layout (the ``kind`` and ``other`` columns of
+        # ``robot.distances``): the layout only changes with the scene's obstacles, so the
+        # class look-up runs once per scene change rather than once per evaluation.
+        self._layout: tuple[bytes, bytes] | None = None
+        self._pair_zeta = self._pair_delta = np.zeros(0)
 
     def _obstacle_classes(self, ids: np.ndarray) -> np.ndarray:
         """Class codes of obstacle ids, refreshing the id table when a new id shows up."""
@@ -222,6 +228,17 @@ class NavigationField:
                     table[o["id"]] = HUMANS
             self._group = table
         return self._group[ids]
+
+    def _pair_margins(self, kind: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ζ, δ) of every pair, (P,) each, recomputed only when the pair layout changes."""
+        layout = (kind.tobytes(), other.tobytes())
+        if layout != self._layout:
+            cls = np.full(kind.shape, SELF, dtype=np.intp)
+            obstacle = kind == 0
+            cls[obstacle] = self._obstacle_classes(other[obstacle])
+            self._pair_zeta, self._pair_delta = self._zeta[cls], self._delta[cls]
+            self._layout = layout
+        return self._pair_zeta, self._pair_delta
 
     def evaluate(self, q_v: np.ndarray, q_r: np.ndarray) -> FieldValue:
         """ρ at ``q_v`` towards ``q_r``.
@@ -238,21 +255,22 @@ class NavigationField:
 
         pairs = self.robot.distances(q_v, self.scene)
         distance = pairs["distance"]
-        kind = pairs["kind"]
-        cls = np.full(distance.shape, SELF, dtype=np.intp)
-        obstacle = kind == 0
-        cls[obstacle] = self._obstacle_classes(pairs["other"][obstacle])
-        zeta = self._zeta[cls]
-        active = distance < zeta
-        amplitude, direction = distance_repulsion(
-            pairs["gradient"][active], distance[active], zeta[active], self._delta[cls[active]]
-        )
-        rep = amplitude @ direction if amplitude.size else np.zeros_like(att)
+        zeta, delta = self._pair_margins(pairs["kind"], pairs["other"])
+        # Pairs beyond their influence margin contribute nothing: only the (few) active ones
+        # are gathered.
+        active = np.flatnonzero(distance < zeta)
+        if active.size:
+            amplitude, direction = distance_repulsion(
+                pairs["gradient"][active], distance[active], zeta[active], delta[active]
+            )
+            rep = amplitude @ direction
+        else:
+            rep = np.zeros_like(att)
 
-        if self.gain > 0.0 and amplitude.size:
-            near_limit = (q_v - self.q_min < self.zeta_q) | (self.q_max - q_v < self.zeta_q)
-            normals = np.concatenate((direction, self._eye[near_limit]))
-            circ = circulation(att, normals, float(amplitude.max()), self.gain)
+        if self.gain > 0.0 and active.size:
+            near_limit = joint != 0.0  # the joints within ζ_q of a limit
+            normals = np.concatenate((direction, self._eye[near_limit])) if near_limit.any() else direction
+            circ = circulation(att, normals, float(np.maximum.reduce(amplitude)), self.gain)
         else:
             circ = np.zeros_like(att)
 
@@ -262,6 +280,6 @@ class NavigationField:
             joint_range=joint,
             repulsion=rep,
             circulation=circ,
-            active_pairs=int(amplitude.size),
-            min_distance=float(distance.min()) if distance.size else float("inf"),
+            active_pairs=int(active.size),
+            min_distance=float(np.minimum.reduce(distance)) if distance.size else float("inf"),
         )
