@@ -64,6 +64,57 @@ def test_repulsion_matches_a_loop_over_pairs():
         )
 
 
+def _field_by_definition(q_v, q_r, scene, groups, cfg):
+    """ρ written out term by term from DESIGN.md §3, pair by pair and joint by joint."""
+    nav = cfg.navigation
+    e = q_r - q_v
+    att = e / max(np.linalg.norm(e), nav.eta)
+    joint, rows = np.zeros(7), []
+    for i in range(7):
+        low, high = q_v[i] - ROBOT.q_min[i], ROBOT.q_max[i] - q_v[i]
+        joint[i] = (max(nav.zeta_q - low, 0.0) - max(nav.zeta_q - high, 0.0)) / (nav.zeta_q - nav.delta_q)
+        if min(low, high) < nav.zeta_q:
+            rows.append(np.eye(7)[i])
+    pairs = ROBOT.distances(q_v, scene)
+    rep, amplitudes, normals = np.zeros(7), [], []
+    for kind, other, d, g in zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"]):
+        table = cfg.self_collision if kind == 1 else getattr(cfg, groups[other])
+        if d < table.zeta:
+            amplitudes.append((table.zeta - d) / (table.zeta - table.delta))
+            n = g / np.linalg.norm(g) if np.linalg.norm(g) > 1e-12 else np.zeros(7)
+            rep += amplitudes[-1] * n
+            normals.append(n)
+    circ = np.zeros(7)
+    if amplitudes and nav.circulation > 0 and np.linalg.norm(att) > 0:
+        n_mat = np.array(normals + rows)
+        sv = np.linalg.svd(n_mat, compute_uv=False)
+        if np.sum(sv > 1e-9 * sv[0]) < 7:
+            t = att - np.linalg.pinv(n_mat, rcond=1e-9) @ (n_mat @ att)
+            norm_att = np.linalg.norm(att)
+            circ = nav.circulation * max(amplitudes) * norm_att * t / max(np.linalg.norm(t), 0.1 * norm_att)
+    return att + joint + rep + circ, circ
+
+
+def test_field_matches_its_definition():
+    """The whole field, circulation included, == the definition written out with loops, at
+    random states and targets near and far (the benchmark scene, and free space)."""
+    scene, _ = scenes.benchmark_scene()
+    groups = {o["id"]: o["group"] for o in scene.obstacles()}
+    cfg = CFG.updated({"navigation": {"circulation": 2.0}})
+    rng = np.random.default_rng(7)
+    circulating = 0
+    for s in (scene, None):
+        field = NavigationField(ROBOT, s, cfg)
+        for i, q_v in enumerate(random_configs(200, 8)):
+            q_r = q_v + rng.normal(0.0, 0.03 if i % 3 == 0 else 1.0, 7)
+            value = field.evaluate(q_v, q_r)
+            rho, circ = _field_by_definition(q_v, q_r, s, groups, cfg)
+            np.testing.assert_allclose(value.rho, rho, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(value.circulation, circ, rtol=0, atol=1e-12)
+            circulating += bool(np.any(circ))
+    assert circulating > 50
+
+
 def test_humans_use_their_own_margins():
     """Pairs with an obstacle of group "humans" take [humans] ζ, δ (a stand-in robot and
     scene, to pin the numbers)."""

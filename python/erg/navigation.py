@@ -30,6 +30,7 @@ vectorized (no Python loop over pairs).  One evaluation makes one call into the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -75,7 +76,7 @@ def attraction(q_v: np.ndarray, q_r: np.ndarray, eta: float) -> np.ndarray:
         (nq,) attraction, norm ``min(‖q_r − q_v‖ / η, 1)``.
     """
     e = q_r - q_v
-    return e / max(float(np.sqrt(e @ e)), eta)
+    return e / max(math.sqrt(e @ e), eta)
 
 
 def joint_range_repulsion(q_v, q_min, q_max, zeta_q: float, delta_q: float) -> np.ndarray:
@@ -150,15 +151,21 @@ def circulation(rho_att: np.ndarray, normals: np.ndarray, amplitude: float, gain
         (nq,) circulation; 0 when nothing is active.
     """
     scale = gain * amplitude
-    att_norm = float(np.sqrt(rho_att @ rho_att))
+    att_norm = math.sqrt(rho_att @ rho_att)
     if normals.shape[0] == 0 or scale == 0.0 or att_norm == 0.0:
         return np.zeros_like(rho_att)
+    if normals.shape[0] >= rho_att.size:
+        # With at least nq constraints N is usually of full rank, and its singular values
+        # alone (about half the cost of the full SVD) then show no tangent space is left.
+        sv = np.linalg.svd(normals, compute_uv=False)
+        if sv[-1] > _RANK_TOL * sv[0]:
+            return np.zeros_like(rho_att)
     _, sv, vt = np.linalg.svd(normals, full_matrices=False)
     row_space = vt[sv > _RANK_TOL * sv[0]]
     if row_space.shape[0] == rho_att.size:  # no tangent space left: t would be rounding noise
         return np.zeros_like(rho_att)
     t = rho_att - row_space.T @ (row_space @ rho_att)
-    return (scale * att_norm / max(float(np.sqrt(t @ t)), _TANGENT_FLOOR * att_norm)) * t
+    return (scale * att_norm / max(math.sqrt(t @ t), _TANGENT_FLOOR * att_norm)) * t
 
 
 @dataclass(frozen=True)
