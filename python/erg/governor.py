@@ -88,7 +88,7 @@ class Governor:
             raise ValueError(f"{name} must be an array of {self.nq} numbers: {exc}") from None
         if v.shape != (self.nq,):
             raise ValueError(f"{name} must have shape ({self.nq},), got {v.shape}")
-        if not np.all(np.isfinite(v)):
+        if not np.isfinite(v).all():  # the method: np.all's dispatch costs ~1 µs a call
             raise ValueError(f"{name} contains NaN or infinite entries")
         return v
 
@@ -186,7 +186,7 @@ class Governor:
 
         s = dt * delta
         e = q_r - q_v
-        dist = float(np.sqrt(e @ e))
+        dist = math.sqrt(e @ e)
         # ρ_att = e / max(‖e‖, η): the attraction moves q_v by s / max(‖e‖, η) of the way
         # to q_r; at most all of it.
         reach = min(s / max(dist, self.field.eta), 1.0)
@@ -208,7 +208,7 @@ class Governor:
             "limiting_pair": dsm_info["limiting_pair"],
             "active_pairs": nf.active_pairs,
             "min_distance": nf.min_distance,
-            "at_target": bool(np.array_equal(self._q_v, q_r)),
+            "at_target": bool((self._q_v == q_r).all()),  # same shapes: no array_equal checks
             "compute_time": elapsed,
             "dsm_time": dsm_info["compute_time"],
             "dsm_share": dsm_info["compute_time"] / elapsed,
