@@ -48,6 +48,13 @@ def main() -> None:
         if i >= WARMUP:
             step_times.append(elapsed * 1e-9)
             dsm_times.append(gov.info["dsm_time"])
+    # The Rust distance call alone, the floor of "the rest" (timed in its own loop, so with
+    # warmer caches than inside the step).
+    distance_times = []
+    for _ in range(args.repeats):
+        t0 = clock()
+        robot.distances(q_v, scene)
+        distance_times.append((clock() - t0) * 1e-9)
     samples, dsm = np.array(step_times), np.array(dsm_times)
     med, p99 = stats_us(samples)
     dsm_med, dsm_p99 = stats_us(dsm)
@@ -57,6 +64,7 @@ def main() -> None:
     print(f"  step     median {med:8.1f} µs   p99 {p99:8.1f} µs   (goal 300 / 600)")
     print(f"  DSM      median {dsm_med:8.1f} µs   p99 {dsm_p99:8.1f} µs   share {dsm_med / med:.0%} of the median")
     print(f"  the rest median {med - dsm_med:8.1f} µs   (navigation field, distances, numpy)")
+    print(f"    of which robot.distances median {stats_us(np.array(distance_times))[0]:8.1f} µs (alone)")
 
 
 if __name__ == "__main__":
