@@ -18,20 +18,26 @@ pub fn mass_matrix<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> Result<&
     check_vector("q", q, model.nq())?;
     forward_kinematics_impl(model, data, q);
     world_inertias_impl(model, data);
+    composite_impl(model, data);
     crba_impl(model, data);
     Ok(&data.mass_matrix)
 }
 
-/// CRBA after forward kinematics and `world_inertias_impl`, into `data.mass_matrix`.
-pub(crate) fn crba_impl(model: &Model, data: &mut Data) {
-    let n = model.nq();
+/// Composite (subtree) inertias at the world origin into `data.composite`, after
+/// `world_inertias_impl`: shared by CRBA and the gravity torques.
+pub(crate) fn composite_impl(model: &Model, data: &mut Data) {
     data.composite.copy_from_slice(&data.world_inertias);
-    for i in (0..n).rev() {
+    for i in (0..model.nq()).rev() {
         if let Some(p) = model.joints[i].parent {
             let c = data.composite[i];
             data.composite[p].add_assign(&c);
         }
     }
+}
+
+/// CRBA after forward kinematics and [`composite_impl`], into `data.mass_matrix`.
+pub(crate) fn crba_impl(model: &Model, data: &mut Data) {
+    let n = model.nq();
     data.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
     for i in 0..n {
         let f = data.composite[i].apply(&data.subspaces[i]);

@@ -1,7 +1,10 @@
 use crate::error::{check_vector, Result};
 use crate::model::{Data, Model};
 
-use super::{cholesky_factor, cholesky_solve, crba_impl, forward_kinematics_impl, rnea_impl, world_inertias_impl};
+use super::{
+    cholesky_factor, cholesky_solve, composite_impl, crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl,
+    world_inertias_impl,
+};
 
 /// Forward dynamics `q̈ = M(q)⁻¹ (τ − C(q, q̇) q̇ − g(q))`.
 ///
@@ -26,6 +29,8 @@ pub fn forward_dynamics<'a>(
     check_vector("tau", tau, n)?;
     forward_kinematics_impl(model, data, q);
     world_inertias_impl(model, data);
+    composite_impl(model, data);
+    gravity_impl(model, data);
     rnea_impl(model, data, dq, None);
     for i in 0..n {
         data.ddq[i] = tau[i] - data.tau[i];
@@ -34,7 +39,8 @@ pub fn forward_dynamics<'a>(
     Ok(&data.ddq)
 }
 
-/// Mass matrix at the current kinematics, then `data.ddq ← M⁻¹ data.ddq`.
+/// Mass matrix from the composite inertias (after `composite_impl`), then
+/// `data.ddq ← M⁻¹ data.ddq`.
 pub(crate) fn solve_ddq_impl(model: &Model, data: &mut Data) -> Result<()> {
     let n = model.nq();
     crba_impl(model, data);

@@ -2,7 +2,7 @@ use crate::error::{check_vector, Result};
 use crate::model::{Data, Model};
 use crate::spatial::Motion;
 
-use super::{forward_kinematics_impl, world_inertias_impl};
+use super::{composite_impl, forward_kinematics_impl, gravity_impl, world_inertias_impl};
 
 /// Inverse dynamics by the recursive Newton–Euler algorithm:
 /// `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)`.
@@ -23,6 +23,8 @@ pub fn rnea<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &[f64], ddq: &
     check_vector("ddq", ddq, n)?;
     forward_kinematics_impl(model, data, q);
     world_inertias_impl(model, data);
+    composite_impl(model, data);
+    gravity_impl(model, data);
     rnea_impl(model, data, dq, Some(ddq));
     Ok(&data.tau)
 }
@@ -37,22 +39,23 @@ pub fn nonlinear_effects<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &
     check_vector("dq", dq, n)?;
     forward_kinematics_impl(model, data, q);
     world_inertias_impl(model, data);
+    composite_impl(model, data);
+    gravity_impl(model, data);
     rnea_impl(model, data, dq, None);
     data.nle.copy_from_slice(&data.tau);
     Ok(&data.nle)
 }
 
-/// RNEA after forward kinematics and `world_inertias_impl`; `ddq = None` means zero acceleration. Writes
-/// `data.tau`.
+/// RNEA after `gravity_impl`; `ddq = None` means zero acceleration. Writes `data.tau`.
 pub(crate) fn rnea_impl(model: &Model, data: &mut Data, dq: &[f64], ddq: Option<&[f64]>) {
-    // Gravity enters as an upward acceleration of the base.
-    let a0 = Motion { lin: -model.gravity, ang: nalgebra::Vector3::zeros() };
+    // Gravity is not propagated as a base acceleration but added as `data.gravity`: the
+    // same torques the rollout's PD+g law applies, so a robot at rest balances exactly.
     for i in 0..model.nq() {
         let s = data.subspaces[i];
         let vj = s.scale(dq[i]);
         let (v_p, a_p) = match model.joints[i].parent {
             Some(p) => (data.velocities[p], data.accelerations[p]),
-            None => (Motion::zero(), a0),
+            None => (Motion::zero(), Motion::zero()),
         };
         let v = v_p.add(&vj);
         let mut a = a_p.add(&v.cross(&vj));
@@ -68,7 +71,7 @@ pub(crate) fn rnea_impl(model: &Model, data: &mut Data, dq: &[f64], ddq: Option<
     }
     for i in (0..model.nq()).rev() {
         let f = data.forces[i];
-        data.tau[i] = data.subspaces[i].dot(&f);
+        data.tau[i] = data.subspaces[i].dot(&f) + data.gravity[i];
         if let Some(p) = model.joints[i].parent {
             data.forces[p].add_assign(&f);
         }

@@ -4,7 +4,9 @@ use super::lever::lever_arms;
 use super::pair_screen::PairScreen;
 use super::report::{Class, DsmReport, CLASSES};
 use super::settings::{DsmSettings, EnergyMax, Mode};
-use crate::algorithms::{crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl, solve_ddq_impl, world_inertias_impl};
+use crate::algorithms::{
+    composite_impl, crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl, solve_ddq_impl, world_inertias_impl,
+};
 use crate::error::{check_vector, Result};
 use crate::geometry::{min_distances, DistanceWorkspace, Group, MinPair, PerClass, RobotGeometry, Scene};
 use crate::model::{Data, Model};
@@ -178,6 +180,7 @@ impl Dsm {
             let t = k as f64 * dt;
             forward_kinematics_impl(model, &mut self.data, &self.q);
             world_inertias_impl(model, &mut self.data);
+            composite_impl(model, &mut self.data);
             gravity_impl(model, &mut self.data);
             let (mut m_tau, mut m_pos, mut m_spd) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
             for (i, j) in model.joints.iter().enumerate() {

@@ -17,7 +17,7 @@ pub struct Data {
     pub axes: Vec<Vector3<f64>>,
     /// Spatial velocities of the bodies, `nq`.
     pub(crate) velocities: Vec<Motion>,
-    /// Spatial accelerations of the bodies (gravity included), `nq`.
+    /// Spatial accelerations of the bodies (gravity excluded), `nq`.
     pub(crate) accelerations: Vec<Motion>,
     /// Spatial forces transmitted by the joints, `nq`.
     pub(crate) forces: Vec<Force>,
