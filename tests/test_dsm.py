@@ -133,26 +133,35 @@ def test_human_approach_speed_shrinks_margin(robot):
     assert still > 0
 
 
-def test_auto_energy_threshold_is_sound(robot):
-    """Configurations inside the sublevel set {E ≤ E_max} respect joint ranges and obstacles."""
-    scene, _ = scene_and_obstacles("benchmark")
+@pytest.mark.parametrize("which", ["benchmark", "free"])
+def test_auto_energy_threshold_is_sound(robot, which):
+    """Configurations inside the sublevel set {E ≤ E_max} respect joint ranges, obstacles
+    and self distances (free space: the threshold comes from the self pairs)."""
+    scene = scene_and_obstacles("benchmark")[0] if which == "benchmark" else None
     cfg = erg.Config()  # energy_max = "auto"
     dsm = erg.DynamicSafetyMargin(robot, scene, cfg)
     kp = cfg.gains.kp
     rng = np.random.default_rng(3)
-    q_v = np.array(benchmark.Q_START)
-    dsm.evaluate(q_v, np.zeros(7), q_v)
-    e_max = dsm.info["energy_max"]
-    assert 0 < e_max < math.inf
-    assert dsm.info["energy_terminal"] == 0.0
-    for _ in range(2000):
-        e = rng.normal(size=7)
-        e *= math.sqrt(2 * e_max / (e @ (kp * e))) * rng.uniform(0, 1)  # ½ eᵀ K e ≤ E_max
-        q = q_v - e
-        assert np.all(q >= robot.q_min + cfg.joint_position.delta - 1e-12)
-        assert np.all(q <= robot.q_max - cfg.joint_position.delta + 1e-12)
-        assert robot.min_distance(q, scene) >= cfg.obstacles.delta - 1e-9
-        assert robot.min_self_distance(q) >= cfg.self_collision.delta - 1e-9
+    centres = [np.array(benchmark.Q_START)] + [random_case(robot, rng, spread=0.8)[0] for _ in range(4)]
+    checked = 0
+    for q_v in centres:
+        dsm.evaluate(q_v, np.zeros(7), q_v)
+        e_max = dsm.info["energy_max"]
+        assert dsm.info["energy_terminal"] == 0.0
+        if e_max == 0.0:  # q_v itself too close to something: nothing to check
+            continue
+        assert e_max < math.inf
+        checked += 1
+        for _ in range(500):
+            e = rng.normal(size=7)
+            e *= math.sqrt(2 * e_max / (e @ (kp * e))) * rng.uniform(0, 1) ** 0.2  # ½ eᵀ K e ≤ E_max
+            q = q_v - e
+            assert np.all(q >= robot.q_min + cfg.joint_position.delta - 1e-12)
+            assert np.all(q <= robot.q_max - cfg.joint_position.delta + 1e-12)
+            if scene is not None:
+                assert robot.min_distance(q, scene) >= cfg.obstacles.delta - 1e-9
+            assert robot.min_self_distance(q) >= cfg.self_collision.delta - 1e-9
+    assert checked >= 3
 
 
 def test_bad_input_leaves_no_trace(robot):

@@ -12,8 +12,11 @@
 ///   moves at most `Σ_j r_j |e_j|` ([`lever_arms`](super::lever_arms)), and by
 ///   Cauchy–Schwarz `Σ_j r_j |e_j| ≤ √(Σ_j r_j² / K_P,j) · √(eᵀ K_P e) ≤ √(2E · Σ_j
 ///   r_j² / K_P,j)`. A robot–obstacle distance `d_o(q_v) − δ_o` is kept if
-///   `E ≤ (d_o − δ_o)² / (2 Σ r²/K_P)`; a self pair, whose two shapes both move, if
-///   `E ≤ (d_s − δ_s)² / (8 Σ r²/K_P)`.
+///   `E ≤ (d_o − δ_o)² / (2 Σ r²/K_P)`;
+/// * self pairs: only the joints that move one shape of a pair but not the other change
+///   its distance ([`self_lever_sum`](super::self_lever_sum)), so the same argument
+///   over those joints keeps every self distance `≥ d_s − δ_s` if
+///   `E ≤ (d_s − δ_s)² / (2 L_s)`, `L_s` the largest such sum over the pairs.
 ///
 /// The threshold is the minimum of these (0 if `q_v` itself violates one). Moving
 /// obstacles are taken where they are now: the terminal set is invariant only while
@@ -21,14 +24,16 @@
 ///
 /// # Arguments
 /// * `kp` - proportional gains, dimension `nq`.
-/// * `range_margin` - `min_i d_i` is not enough: pass the per-joint `d_i` (rad).
+/// * `range_margin` - the per-joint `d_i` (rad), dimension `nq`.
 /// * `lever_sum` - `Σ_j r_j² / K_P,j` (m²/J).
+/// * `self_lever_sum` - `L_s` (m²/J).
 /// * `obstacle_margin`, `self_margin` - `d_o − δ_o` and `d_s − δ_s` at `q_v` (m),
 ///   `+inf` when there is no such pair.
 pub fn energy_threshold(
     kp: &[f64],
     range_margin: impl Iterator<Item = f64>,
     lever_sum: f64,
+    self_lever_sum: f64,
     obstacle_margin: f64,
     self_margin: f64,
 ) -> f64 {
@@ -36,9 +41,9 @@ pub fn energy_threshold(
     for (k, d) in kp.iter().zip(range_margin) {
         e = e.min(if d > 0.0 { 0.5 * k * d * d } else { 0.0 });
     }
-    for (margin, factor) in [(obstacle_margin, 2.0), (self_margin, 8.0)] {
+    for (margin, sum) in [(obstacle_margin, lever_sum), (self_margin, self_lever_sum)] {
         if margin.is_finite() {
-            e = e.min(if margin > 0.0 { margin * margin / (factor * lever_sum) } else { 0.0 });
+            e = e.min(if margin > 0.0 { margin * margin / (2.0 * sum) } else { 0.0 });
         }
     }
     e

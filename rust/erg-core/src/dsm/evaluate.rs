@@ -1,6 +1,6 @@
 use super::distance_bounds::{DistanceBounds, DISTANCE_CLASSES};
 use super::energy::energy_threshold;
-use super::lever::lever_arms;
+use super::lever::{lever_arms, self_lever_sum};
 use super::pair_screen::PairScreen;
 use super::report::{Class, DsmReport, CLASSES};
 use super::settings::{DsmSettings, EnergyMax, Mode};
@@ -38,6 +38,7 @@ pub struct Dsm {
     lever: Vec<f64>,
     lever_finite: bool,
     lever_sum: f64,
+    self_lever_sum: f64,
     q: Vec<f64>,
     dq: Vec<f64>,
     tau: Vec<f64>,
@@ -82,6 +83,7 @@ impl Dsm {
         let steps = settings.steps();
         let lever = geometry.map(|g| lever_arms(model, g)).unwrap_or_else(|| vec![0.0; n]);
         let lever_sum = lever.iter().zip(&settings.kp).map(|(r, k)| r * r / k).sum();
+        let self_lever_sum = geometry.map_or(0.0, |g| self_lever_sum(model, g, &settings.kp));
         let samples = steps + 1;
         Ok(Dsm {
             steps,
@@ -91,6 +93,7 @@ impl Dsm {
             lever_finite: lever.iter().all(|r| r.is_finite()),
             lever,
             lever_sum,
+            self_lever_sum,
             q: vec![0.0; n],
             dq: vec![0.0; n],
             tau: vec![0.0; n],
@@ -335,7 +338,7 @@ impl Dsm {
         }
         let delta_q = s.joint_position.delta;
         let range = model.joints.iter().zip(q_v).map(|(j, &v)| (v - j.q_min).min(j.q_max - v) - delta_q);
-        Ok(energy_threshold(&s.kp, range, self.lever_sum, obstacle_margin, self_margin))
+        Ok(energy_threshold(&s.kp, range, self.lever_sum, self.self_lever_sum, obstacle_margin, self_margin))
     }
 }
 

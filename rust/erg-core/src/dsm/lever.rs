@@ -56,3 +56,33 @@ pub fn shape_lever_arms(model: &Model, geometry: &RobotGeometry) -> Vec<Vec<f64>
         })
         .collect()
 }
+
+/// The self-collision counterpart of `Σ_j r_j² / K_P,j`: the largest, over the self pairs,
+/// of `Σ_j r_j² / K_P,j` taken over the joints that move one shape of the pair but not the
+/// other, with that shape's lever arm.
+///
+/// Joints supporting both bodies move the two shapes together and leave their distance
+/// unchanged; relative to the last common body, shape `a` moves only with the joints of
+/// its own chain beyond it, shape `b` with those of its chain. So the distance of the pair
+/// changes by at most `Σ_{j ∈ S(a) △ S(b)} r_{s(j), j} |e_j|` along the joint-space segment
+/// `q_v → q`, where `s(j)` is the shape that joint moves.
+///
+/// # Arguments
+/// * `kp` - proportional gains, dimension `nq`.
+///
+/// # Returns
+/// m²/J; 0 without self pairs.
+pub fn self_lever_sum(model: &Model, geometry: &RobotGeometry, kp: &[f64]) -> f64 {
+    let arms = shape_lever_arms(model, geometry);
+    let chain = |s: usize| geometry.shapes[s].body.map(|b| model.supports[b].as_slice()).unwrap_or(&[]);
+    // Σ over the joints of shape s's chain that the other shape's chain lacks.
+    let own = |s: usize, other: usize| -> f64 {
+        chain(s)
+            .iter()
+            .zip(&arms[s])
+            .filter(|(j, _)| !chain(other).contains(j))
+            .map(|(&j, r)| r * r / kp[j])
+            .sum()
+    };
+    geometry.self_pairs.iter().map(|&(a, b)| own(a, b) + own(b, a)).fold(0.0, f64::max)
+}

@@ -15,6 +15,6 @@ mod settings;
 
 pub use energy::energy_threshold;
 pub use evaluate::{Dsm, Trajectory};
-pub use lever::{lever_arms, shape_lever_arms};
+pub use lever::{lever_arms, self_lever_sum, shape_lever_arms};
 pub use report::{Class, DsmReport, CLASSES};
 pub use settings::{ClassGains, DsmSettings, EnergyMax, Mode};
