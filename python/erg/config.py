@@ -414,9 +414,10 @@ class TerminalConfig(_Table):
     _table: ClassVar[str] = "terminal"
     _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "energy_max": _energy}
 
-    # The automatic threshold on the Panda is small: 0.07–0.1 J at the ready pose,
-    # bounded by the self-collision pairs ((d − δ)² / (8 Σ r²/K_P), d ≈ 0.17 m),
-    # and below 0.01 J where links are 5 cm apart. 50 rad/(J·s) gives Δ ≈ 1 rad/s
+    # The automatic threshold on the Panda is small: 0.33 J at the ready pose in free
+    # space (bounded by the self pairs, (d − δ)² / (2 L_s)), 0.07 J in the benchmark
+    # scene (bounded by the obstacles), far less where shapes are a few cm apart.
+    # 50 rad/(J·s) gives Δ ≈ 1 rad/s
     # with 0.02 J of headroom and still ~0.3 rad/s in those folded postures; with
     # 1 rad/(J·s) the reference would crawl at a few centiradians per second.
     kappa: float = 50.0
