@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from . import ik
+from ._checks import joint_vector
 from .config import Config
 from .dsm import DynamicSafetyMargin
 from .navigation import NavigationField
@@ -81,16 +82,7 @@ class Governor:
         return self._q_r.copy()
 
     def _vector(self, x, name: str) -> np.ndarray:
-        """``x`` as a fresh finite float64 (nq,) array, or ValueError naming ``name``."""
-        try:
-            v = np.array(x, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name} must be an array of {self.nq} numbers: {exc}") from None
-        if v.shape != (self.nq,):
-            raise ValueError(f"{name} must have shape ({self.nq},), got {v.shape}")
-        if not np.isfinite(v).all():  # the method: np.all's dispatch costs ~1 µs a call
-            raise ValueError(f"{name} contains NaN or infinite entries")
-        return v
+        return joint_vector(x, self.nq, name)
 
     def _require_reset(self) -> None:
         if not self._ready:

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import joint_vector
+
 __all__ = ["IKResult", "solve_ik", "validate_pose"]
 
 # Rigid-transform tolerance on the input pose (orthonormality, det, last row).
@@ -125,18 +127,6 @@ def _rotation_vector(R: np.ndarray) -> np.ndarray:
             axis = -axis
         return theta * axis
     return theta / (2.0 * math.sin(theta)) * w
-
-
-def _vector(robot, x, name: str) -> np.ndarray:
-    try:
-        v = np.array(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be an array of {robot.nq} numbers: {exc}") from None
-    if v.shape != (robot.nq,):
-        raise ValueError(f"{name} must have shape ({robot.nq},), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} contains NaN or infinite entries")
-    return v
 
 
 def _norm3(v: np.ndarray) -> float:
@@ -324,7 +314,7 @@ def solve_ik(
             leaving an empty range, or invalid iteration settings.
     """
     target = validate_pose(pose)
-    q = _vector(robot, q0, "q0")
+    q = joint_vector(q0, robot.nq, "q0")
     if frame is None:
         frame = robot.ee_frame
     elif frame not in robot.frame_names:
@@ -342,7 +332,7 @@ def solve_ik(
     if np.any(lo > hi):
         raise ValueError(f"margin {margin} leaves an empty range for some joint")
     q = np.clip(q, lo, hi)
-    q_post = q.copy() if posture is None else np.clip(_vector(robot, posture, "posture"), lo, hi)
+    q_post = q.copy() if posture is None else np.clip(joint_vector(posture, robot.nq, "posture"), lo, hi)
     settings = dict(
         position_tol=position_tol, orientation_tol=orientation_tol, max_step=max_step,
         orientation_weight=orientation_weight, damping=damping,

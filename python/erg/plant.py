@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ._checks import joint_vector
 from .robots import example_robot_data_dir
 
 __all__ = ["Plant"]
@@ -51,18 +52,6 @@ def _per_joint(value, n: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
         raise ValueError(f"{name} must be finite and >= 0, got {arr.tolist()}")
     return arr
-
-
-def _joint_vector(x, n: int, name: str) -> np.ndarray:
-    try:
-        v = np.array(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of {n} numbers") from None
-    if v.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} contains NaN or infinite entries")
-    return v
 
 
 class Plant:
@@ -207,8 +196,8 @@ class Plant:
             q: (nq,) joint positions, rad.
             dq: (nq,) joint velocities, rad/s; default zero.
         """
-        q = _joint_vector(q, self.nq, "q")
-        dq = np.zeros(self.nq) if dq is None else _joint_vector(dq, self.nq, "dq")
+        q = joint_vector(q, self.nq, "q")
+        dq = np.zeros(self.nq) if dq is None else joint_vector(dq, self.nq, "dq")
         self._q, self._dq = q, dq
         self.t = 0.0
         self.last_tau_applied = np.zeros(self.nq)
@@ -224,7 +213,7 @@ class Plant:
             tau: (nq,) commanded joint torques, N·m; clipped to ±``tau_max``,
                 the clipped value recorded in ``last_tau_applied``.
         """
-        tau = np.clip(_joint_vector(tau, self.nq, "tau"), -self.tau_max, self.tau_max)
+        tau = np.clip(joint_vector(tau, self.nq, "tau"), -self.tau_max, self.tau_max)
         self.last_tau_applied = tau
         model, data, q, dq = self.model, self.data, self._q, self._dq
         h = self.dt / self.substeps
