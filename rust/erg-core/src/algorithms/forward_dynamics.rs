@@ -41,7 +41,7 @@ pub fn forward_dynamics<'a>(
 
 /// Mass matrix from the composite inertias (after `composite_impl`), then
 /// `data.ddq ← M⁻¹ data.ddq`.
-pub(crate) fn solve_ddq_impl(model: &Model, data: &mut Data) -> Result<()> {
+fn solve_ddq_impl(model: &Model, data: &mut Data) -> Result<()> {
     let n = model.nq();
     crba_impl(model, data);
     cholesky_factor(&data.mass_matrix, &mut data.cholesky, n)?;

@@ -19,7 +19,6 @@ pub use kinematics::{forward_kinematics, frame_jacobian, frame_placement, point_
 pub use rnea::{nonlinear_effects, rnea};
 
 pub(crate) use crba::{composite_impl, crba_impl};
-pub(crate) use forward_dynamics::solve_ddq_impl;
 pub(crate) use gravity::gravity_impl;
 pub(crate) use kinematics::{forward_kinematics_impl, world_inertias_impl};
 pub(crate) use rnea::rnea_impl;

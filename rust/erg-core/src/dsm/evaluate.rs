@@ -4,13 +4,11 @@ use super::lever::{lever_arms, self_lever_sum};
 use super::pair_screen::PairScreen;
 use super::report::{Class, DsmReport, CLASSES};
 use super::settings::{DsmSettings, EnergyMax, Mode};
-use crate::algorithms::{
-    composite_impl, crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl, solve_ddq_impl, world_inertias_impl,
-};
+use super::closed_loop::{prediction, Prediction};
+use crate::algorithms::forward_kinematics_impl;
 use crate::error::{check_vector, Result};
 use crate::geometry::{min_distances, DistanceWorkspace, Group, MinPair, PerClass, RobotGeometry, Scene};
 use crate::model::{Data, Model};
-use crate::spatial::Motion;
 
 /// The predicted trajectory of the last recorded evaluation: `N + 1` samples, joint
 /// quantities row-major `(N + 1) × nq`.
@@ -33,14 +31,13 @@ pub struct Dsm {
     settings: DsmSettings,
     steps: usize,
     data: Data,
+    prediction: Box<dyn Prediction>,
     distances: Option<DistanceWorkspace>,
     screen: Option<PairScreen>,
     lever: Vec<f64>,
     lever_finite: bool,
     lever_sum: f64,
     self_lever_sum: f64,
-    q: Vec<f64>,
-    dq: Vec<f64>,
     tau: Vec<f64>,
     bounds: DistanceBounds,
     trajectory: Trajectory,
@@ -88,14 +85,13 @@ impl Dsm {
         Ok(Dsm {
             steps,
             data: Data::new(model),
+            prediction: prediction(model, &settings.kp, &settings.kd)?,
             distances: geometry.map(|g| DistanceWorkspace::new(model, g)),
             screen: geometry.map(|g| PairScreen::new(model, g, epoch_travel(&settings.mode))),
             lever_finite: lever.iter().all(|r| r.is_finite()),
             lever,
             lever_sum,
             self_lever_sum,
-            q: vec![0.0; n],
-            dq: vec![0.0; n],
             tau: vec![0.0; n],
             bounds: DistanceBounds::new(n),
             trajectory: Trajectory {
@@ -171,8 +167,7 @@ impl Dsm {
             _ => 1,
         };
         let ee = &model.frames[model.ee_frame];
-        self.q.copy_from_slice(q);
-        self.dq.copy_from_slice(dq);
+        self.prediction.reset(q, dq);
         let mut run = [Running::NONE; 9];
         self.bounds.reset();
         if let Some(screen) = self.screen.as_mut() {
@@ -181,31 +176,26 @@ impl Dsm {
         let mut energy_terminal = 0.0;
         for k in 0..=steps {
             let t = k as f64 * dt;
-            forward_kinematics_impl(model, &mut self.data, &self.q);
-            world_inertias_impl(model, &mut self.data);
-            composite_impl(model, &mut self.data);
-            gravity_impl(model, &mut self.data);
+            self.prediction.sample(&mut self.data.body_poses);
+            let (q_k, dq_k, gravity) = self.prediction.state();
             let (mut m_tau, mut m_pos, mut m_spd) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
             for (i, j) in model.joints.iter().enumerate() {
-                let tau = s.kp[i] * (q_v[i] - self.q[i]) - s.kd[i] * self.dq[i] + self.data.gravity[i];
+                let tau = s.kp[i] * (q_v[i] - q_k[i]) - s.kd[i] * dq_k[i] + gravity[i];
                 self.tau[i] = tau;
                 m_tau = m_tau.min((j.tau_max - tau).min(tau + j.tau_max));
-                m_pos = m_pos.min((j.q_max - self.q[i]).min(self.q[i] - j.q_min));
-                m_spd = m_spd.min(j.dq_max - self.dq[i].abs());
+                m_pos = m_pos.min((j.q_max - q_k[i]).min(q_k[i] - j.q_min));
+                m_spd = m_spd.min(j.dq_max - dq_k[i].abs());
             }
             run[Class::Torque.index()].update(m_tau - s.torque.delta, k, None);
             run[Class::JointPosition.index()].update(m_pos - s.joint_position.delta, k, None);
             run[Class::JointSpeed.index()].update(m_spd - s.joint_speed.delta, k, None);
             if let Some(b) = ee.body {
                 // Twist of the end-effector body at the world origin, shifted to the frame.
-                let mut twist = Motion::zero();
-                for &j in &model.supports[b] {
-                    twist = twist.add(&self.data.subspaces[j].scale(self.dq[j]));
-                }
+                let (lin, ang) = self.prediction.twist(b);
                 let p = self.data.body_poses[b].transform_point(&ee.placement.trans);
-                let v = twist.lin + twist.ang.cross(&p);
+                let v = lin + ang.cross(&p);
                 run[Class::EeLinearSpeed.index()].update(s.v_max - v.norm() - s.ee_linear.delta, k, None);
-                run[Class::EeAngularSpeed.index()].update(s.omega_max - twist.ang.norm() - s.ee_angular.delta, k, None);
+                run[Class::EeAngularSpeed.index()].update(s.omega_max - ang.norm() - s.ee_angular.delta, k, None);
             }
             if let (Some(g), Some(ws), Some(screen)) = (geometry, self.distances.as_mut(), self.screen.as_mut()) {
                 let deltas = [s.obstacles.delta, s.humans.delta, s.self_collision.delta];
@@ -218,7 +208,7 @@ impl Dsm {
                     let matters = run[class.index()].value + deltas[c];
                     if check {
                         cutoff[c] = f64::INFINITY;
-                    } else if stride == 1 && !(self.bounds.bound(c, &self.lever, &self.q, t, speeds[c]) >= matters) {
+                    } else if stride == 1 && !(self.bounds.bound(c, &self.lever, q_k, t, speeds[c]) >= matters) {
                         cutoff[c] = matters;
                     }
                 }
@@ -226,44 +216,36 @@ impl Dsm {
                     // Every human shape also approaches at `human_speed`: a common shift.
                     let shift = s.human_speed * t;
                     let raw = PerClass { obstacles: cutoff[0], humans: cutoff[1] + shift, self_collision: cutoff[2] };
-                    let mins = screen.min_distances(model, &self.data, g, scene, ws, &self.q, t, &raw)?;
+                    let mins = screen.min_distances(model, &self.data, g, scene, ws, q_k, t, &raw)?;
                     let found = [mins.obstacles, MinPair { value: mins.humans.value - shift, ..mins.humans }, mins.self_collision];
                     for c in 0..3 {
                         if cutoff[c] > f64::NEG_INFINITY {
                             // Exact below the cutoff; at or above it, the cutoff bounds it.
-                            self.bounds.set(c, found[c].value.min(cutoff[c]), found[c].pair, &self.q, t);
+                            self.bounds.set(c, found[c].value.min(cutoff[c]), found[c].pair, q_k, t);
                             run[DISTANCE_CLASSES[c].index()].update(found[c].value - deltas[c], k, found[c].pair);
                         }
                     }
                 }
                 if stride > 1 {
                     for (c, class) in DISTANCE_CLASSES.iter().enumerate() {
-                        let bound = self.bounds.bound(c, &self.lever, &self.q, t, speeds[c]);
+                        let bound = self.bounds.bound(c, &self.lever, q_k, t, speeds[c]);
                         run[class.index()].update(bound - deltas[c], k, self.bounds.pair(c));
                     }
                 }
             }
             if record {
                 self.trajectory.t[k] = t;
-                self.trajectory.q[k * n..(k + 1) * n].copy_from_slice(&self.q);
-                self.trajectory.dq[k * n..(k + 1) * n].copy_from_slice(&self.dq);
+                self.trajectory.q[k * n..(k + 1) * n].copy_from_slice(q_k);
+                self.trajectory.dq[k * n..(k + 1) * n].copy_from_slice(dq_k);
                 self.trajectory.tau[k * n..(k + 1) * n].copy_from_slice(&self.tau);
             }
             if k == steps {
-                crba_impl(model, &mut self.data);
-                energy_terminal = self.energy(q_v);
+                // E = ½ q̇ᵀ M q̇ + ½ (q_v − q)ᵀ K_P (q_v − q)
+                let potential: f64 = (0..n).map(|i| 0.5 * s.kp[i] * (q_v[i] - q_k[i]).powi(2)).sum();
+                energy_terminal = self.prediction.kinetic_energy() + potential;
                 break;
             }
-            // q̈ = M⁻¹ (τ̂ − C q̇ − g), then symplectic Euler.
-            rnea_impl(model, &mut self.data, &self.dq, None);
-            for i in 0..n {
-                self.data.ddq[i] = self.tau[i] - self.data.tau[i];
-            }
-            solve_ddq_impl(model, &mut self.data)?;
-            for i in 0..n {
-                self.dq[i] += dt * self.data.ddq[i];
-                self.q[i] += dt * self.dq[i];
-            }
+            self.prediction.advance(q_v, dt)?;
         }
         let s = &self.settings;
         let kappa = [
@@ -305,20 +287,6 @@ impl Dsm {
         }
         report.delta = if best > 0.0 { best } else { 0.0 };
         Ok(report)
-    }
-
-    /// `E = ½ q̇ᵀ M q̇ + ½ (q_v − q)ᵀ K_P (q_v − q)` at the current state, with the mass
-    /// matrix already in `self.data`.
-    fn energy(&self, q_v: &[f64]) -> f64 {
-        let n = self.q.len();
-        let m = &self.data.mass_matrix;
-        let mut e = 0.0;
-        for i in 0..n {
-            let row: f64 = (0..n).map(|j| m[i * n + j] * self.dq[j]).sum();
-            let err = q_v[i] - self.q[i];
-            e += 0.5 * (self.dq[i] * row + self.settings.kp[i] * err * err);
-        }
-        e
     }
 
     /// The configured `E_max`, or the automatic threshold at `q_v`.

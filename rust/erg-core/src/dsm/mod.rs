@@ -5,6 +5,7 @@
 //! constraint class, and the margin `Δ = max(0, min_c κ_c min_k margin_c(k))` says how
 //! fast `q_v` may move.
 
+mod closed_loop;
 mod distance_bounds;
 mod energy;
 mod evaluate;
