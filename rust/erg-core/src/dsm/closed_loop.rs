@@ -68,6 +68,8 @@ pub(crate) struct ClosedLoop<const L: usize> {
     /// Positions (rad or m), velocities.
     q: Lanes<L>,
     dq: Lanes<L>,
+    /// The reference held over the prediction.
+    q_v: Lanes<L>,
     /// Sine and cosine of the revolute angles (0 and 1 elsewhere).
     sin: Lanes<L>,
     cos: Lanes<L>,
@@ -77,31 +79,30 @@ pub(crate) struct ClosedLoop<const L: usize> {
     /// Motion subspaces at the world origin.
     s_lin: V3<L>,
     s_ang: V3<L>,
-    /// Body inertias at the world origin: mass is `mass`, first moment, inertia.
-    b_h: V3<L>,
-    b_i: Sym3<L>,
+    /// World centres of mass, and rotational inertias about them (world axes).
+    com_w: V3<L>,
+    i_cw: Sym3<L>,
     /// Composite (subtree) inertias at the world origin.
     c_m: Lanes<L>,
     c_h: V3<L>,
     c_i: Sym3<L>,
     /// Gravity torques `g(q)`.
     gravity: Lanes<L>,
-    /// Body twists at the world origin, and the parent's (zero at the base).
+    /// Body twists at the world origin.
     v_lin: V3<L>,
     v_ang: V3<L>,
-    vp_lin: V3<L>,
-    vp_ang: V3<L>,
     /// Bias accelerations, then body forces (the Newton–Euler recursion with q̈ = 0).
     a_lin: V3<L>,
     a_ang: V3<L>,
     f_lin: V3<L>,
     f_ang: V3<L>,
-    /// Mass matrix, and `L D Lᵀ` factors: `L_ij D_j` below the diagonal, `D` on it, `L × L`.
+    /// Mass matrix (lower triangle, see `mass_matrix`), `L × L`.
     mass_matrix: [[f64; L]; L],
-    factor: [[f64; L]; L],
     /// The unit lower-triangular `L` of `M = L D Lᵀ`, strictly below the diagonal.
     unit: [[f64; L]; L],
     inv_diag: Lanes<L>,
+    /// Whether the last factorisation succeeded.
+    factored: bool,
     /// `K_P (q_v − q) − K_D q̇ − C q̇`, then `q̈`.
     ddq: Lanes<L>,
 }
@@ -210,30 +211,29 @@ impl<const L: usize> ClosedLoop<L> {
             up: (-model.gravity).into(),
             q: [0.0; L],
             dq: [0.0; L],
+            q_v: [0.0; L],
             sin: [0.0; L],
             cos: [1.0; L],
             rot: [[0.0; L]; 9],
             pos: z,
             s_lin: z,
             s_ang: z,
-            b_h: z,
-            b_i: [[0.0; L]; 6],
+            com_w: z,
+            i_cw: [[0.0; L]; 6],
             c_m: [0.0; L],
             c_h: z,
             c_i: [[0.0; L]; 6],
             gravity: [0.0; L],
             v_lin: z,
             v_ang: z,
-            vp_lin: z,
-            vp_ang: z,
             a_lin: z,
             a_ang: z,
             f_lin: z,
             f_ang: z,
             mass_matrix: [[0.0; L]; L],
-            factor: [[0.0; L]; L],
             unit: [[0.0; L]; L],
             inv_diag: [1.0; L],
+            factored: false,
             ddq: [0.0; L],
         };
         for l in 0..L {
@@ -276,9 +276,183 @@ impl<const L: usize> ClosedLoop<L> {
         Ok(s)
     }
 
-    /// Mass matrix from the composite inertias of the last [`sample`].
-    ///
-    /// [`sample`]: ClosedLoop::sample
+    /// World poses: the local joint transforms for all lanes at once, then the products
+    /// down the tree.
+    #[inline(always)]
+    fn kinematics(&mut self) {
+        let mut loc_rot = [[0.0; L]; 9];
+        let mut loc_pos = [[0.0; L]; 3];
+        for l in 0..L {
+            let (s, c) = (self.sin[l], self.cos[l]);
+            for k in 0..9 {
+                loc_rot[k][l] = c * self.rot_c[k][l] + s * self.rot_s[k][l] + self.rot_1[k][l];
+            }
+            let d = (1.0 - self.revolute[l]) * self.q[l];
+            for k in 0..3 {
+                loc_pos[k][l] = self.trans[k][l] + d * self.slide[k][l];
+            }
+        }
+        for i in 0..self.n {
+            let (lr, lp) = (get(&loc_rot, i), get(&loc_pos, i));
+            let (r, p) = match self.parent[i] {
+                usize::MAX => (lr, lp),
+                pa => {
+                    let (pr, pp) = (get(&self.rot, pa), get3(&self.pos, pa));
+                    let t = [
+                        pr[0] * lp[0] + pr[1] * lp[1] + pr[2] * lp[2],
+                        pr[3] * lp[0] + pr[4] * lp[1] + pr[5] * lp[2],
+                        pr[6] * lp[0] + pr[7] * lp[1] + pr[8] * lp[2],
+                    ];
+                    (mul3(&pr, &lr), add(t, pp))
+                }
+            };
+            for k in 0..9 {
+                self.rot[k][i] = r[k];
+            }
+            set3(&mut self.pos, i, p);
+        }
+    }
+
+    /// Motion subspaces, world centres of mass and inertias, the composite inertias and
+    /// the gravity torques.
+    #[inline(always)]
+    fn inertias(&mut self) {
+        for l in 0..L {
+            let r = get(&self.rot, l);
+            let p = get3(&self.pos, l);
+            let rv = |v: [f64; 3]| {
+                [
+                    r[0] * v[0] + r[1] * v[1] + r[2] * v[2],
+                    r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
+                    r[6] * v[0] + r[7] * v[1] + r[8] * v[2],
+                ]
+            };
+            let w = rv(get3(&self.axis, l));
+            let rev = self.revolute[l];
+            // Revolute: the body point at the origin moves with ω × (0 − p) = p × ω.
+            set3(&mut self.s_ang, l, scale(w, rev));
+            set3(&mut self.s_lin, l, add(scale(cross(p, w), rev), scale(w, 1.0 - rev)));
+            let m = self.mass[l];
+            let c = add(rv(get3(&self.com, l)), p);
+            let ic = get(&self.inertia, l);
+            // R I_c Rᵀ, then the parallel-axis shift to the origin.
+            let t = [
+                [r[0] * ic[0] + r[1] * ic[3] + r[2] * ic[4], r[0] * ic[3] + r[1] * ic[1] + r[2] * ic[5], r[0] * ic[4] + r[1] * ic[5] + r[2] * ic[2]],
+                [r[3] * ic[0] + r[4] * ic[3] + r[5] * ic[4], r[3] * ic[3] + r[4] * ic[1] + r[5] * ic[5], r[3] * ic[4] + r[4] * ic[5] + r[5] * ic[2]],
+                [r[6] * ic[0] + r[7] * ic[3] + r[8] * ic[4], r[6] * ic[3] + r[7] * ic[1] + r[8] * ic[5], r[6] * ic[4] + r[7] * ic[5] + r[8] * ic[2]],
+            ];
+            let row = |a: usize| [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
+            let i_c = [
+                dot(t[0], row(0)),
+                dot(t[1], row(1)),
+                dot(t[2], row(2)),
+                dot(t[0], row(1)),
+                dot(t[0], row(2)),
+                dot(t[1], row(2)),
+            ];
+            let cc = dot(c, c);
+            let i_o = [
+                i_c[0] + m * (cc - c[0] * c[0]),
+                i_c[1] + m * (cc - c[1] * c[1]),
+                i_c[2] + m * (cc - c[2] * c[2]),
+                i_c[3] - m * c[0] * c[1],
+                i_c[4] - m * c[0] * c[2],
+                i_c[5] - m * c[1] * c[2],
+            ];
+            set3(&mut self.com_w, l, c);
+            set3(&mut self.c_h, l, scale(c, m));
+            for k in 0..6 {
+                self.i_cw[k][l] = i_c[k];
+                self.c_i[k][l] = i_o[k];
+            }
+            self.c_m[l] = m;
+        }
+        for i in (0..self.n).rev() {
+            let pa = self.parent[i];
+            if pa != usize::MAX {
+                self.c_m[pa] += self.c_m[i];
+                for k in 0..3 {
+                    self.c_h[k][pa] += self.c_h[k][i];
+                }
+                for k in 0..6 {
+                    self.c_i[k][pa] += self.c_i[k][i];
+                }
+            }
+        }
+        for l in 0..L {
+            // Joint `l` carries its subtree accelerated upwards: the wrench
+            // (M up, H × up) at the origin.
+            let up = self.up;
+            let f_lin = scale(up, self.c_m[l]);
+            let f_ang = cross(get3(&self.c_h, l), up);
+            self.gravity[l] = dot(get3(&self.s_lin, l), f_lin) + dot(get3(&self.s_ang, l), f_ang);
+        }
+    }
+
+    /// Body twists, then `C q̇` by Newton–Euler with `q̈ = 0` (gravity excluded), into
+    /// `ddq ← K_P (q_v − q) − K_D q̇ − C q̇`.
+    #[inline(always)]
+    fn newton_euler(&mut self) {
+        for i in 0..self.n {
+            let dq = self.dq[i];
+            let (mut vl, mut va) = (scale(get3(&self.s_lin, i), dq), scale(get3(&self.s_ang, i), dq));
+            if let Some(pa) = self.parent_of(i) {
+                vl = add(vl, get3(&self.v_lin, pa));
+                va = add(va, get3(&self.v_ang, pa));
+            }
+            set3(&mut self.v_lin, i, vl);
+            set3(&mut self.v_ang, i, va);
+        }
+        for l in 0..L {
+            // The bias acceleration v × (S q̇) (= v_parent × S q̇, as S × S = 0).
+            let dq = self.dq[l];
+            let (ml, ma) = (scale(get3(&self.s_lin, l), dq), scale(get3(&self.s_ang, l), dq));
+            let (vl, va) = (get3(&self.v_lin, l), get3(&self.v_ang, l));
+            set3(&mut self.a_lin, l, add(cross(va, ml), cross(vl, ma)));
+            set3(&mut self.a_ang, l, cross(va, ma));
+        }
+        for i in 0..self.n {
+            if let Some(pa) = self.parent_of(i) {
+                for k in 0..3 {
+                    self.a_lin[k][i] += self.a_lin[k][pa];
+                    self.a_ang[k][i] += self.a_ang[k][pa];
+                }
+            }
+        }
+        for l in 0..L {
+            // Newton–Euler about the centre of mass c, then the moment carried to the
+            // origin: cheaper than applying the spatial inertia at the origin twice.
+            let (m, c, i_c) = (self.mass[l], get3(&self.com_w, l), get(&self.i_cw, l));
+            let (vl, w) = (get3(&self.v_lin, l), get3(&self.v_ang, l));
+            let (al, alpha) = (get3(&self.a_lin, l), get3(&self.a_ang, l));
+            let v_c = add(vl, cross(w, c));
+            let a_c = add(add(al, cross(alpha, c)), cross(w, v_c));
+            let f = scale(a_c, m);
+            let n_c = add(sym_mul(i_c, alpha), cross(w, sym_mul(i_c, w)));
+            set3(&mut self.f_lin, l, f);
+            set3(&mut self.f_ang, l, add(n_c, cross(c, f)));
+        }
+        for i in (0..self.n).rev() {
+            if let Some(pa) = self.parent_of(i) {
+                for k in 0..3 {
+                    self.f_lin[k][pa] += self.f_lin[k][i];
+                    self.f_ang[k][pa] += self.f_ang[k][i];
+                }
+            }
+        }
+        for l in 0..L {
+            let c_dq = dot(get3(&self.s_lin, l), get3(&self.f_lin, l)) + dot(get3(&self.s_ang, l), get3(&self.f_ang, l));
+            self.ddq[l] = self.kp[l] * (self.q_v[l] - self.q[l]) - self.kd[l] * self.dq[l] - c_dq;
+        }
+    }
+
+    #[inline(always)]
+    fn parent_of(&self, i: usize) -> Option<usize> {
+        (self.parent[i] != usize::MAX).then_some(self.parent[i])
+    }
+
+    /// The lower triangle of the mass matrix from the composite inertias, `M_ij`
+    /// (`i ≥ j`) stored in row `j`: `mass_matrix[j][i]`.
     #[inline(always)]
     fn mass_matrix(&mut self) {
         let mut col_lin = [[0.0; L]; 3];
@@ -288,85 +462,88 @@ impl<const L: usize> ClosedLoop<L> {
             let (fl, fa) = apply_inertia(self.c_m[l], get3(&self.c_h, l), get(&self.c_i, l), sl, sa);
             set3(&mut col_lin, l, fl);
             set3(&mut col_ang, l, fa);
-            // Padding lanes get a unit diagonal: decoupled, they keep q̈ = 0.
-            self.mass_matrix[l][l] = if l < self.n { dot(sl, fl) + dot(sa, fa) } else { 1.0 };
+            self.mass_matrix[l][l] = dot(sl, fl) + dot(sa, fa);
         }
+        // M_ij = S_j · (I_i^c S_i) for every ancestor j of i.
         for &(i, j) in &self.ancestors {
-            let m = dot(get3(&self.s_lin, j), get3(&col_lin, i)) + dot(get3(&self.s_ang, j), get3(&col_ang, i));
-            self.mass_matrix[i][j] = m;
-            self.mass_matrix[j][i] = m;
+            self.mass_matrix[j][i] =
+                dot(get3(&self.s_lin, j), get3(&col_lin, i)) + dot(get3(&self.s_ang, j), get3(&col_ang, i));
         }
     }
 
-    /// `ddq ← M⁻¹ ddq` by the root-free Cholesky factorisation `M = L D Lᵀ` over the
-    /// first `nq` lanes (the padding lanes keep `q̈ = 0`).
+    /// The root-free Cholesky factorisation `M = L D Lᵀ` over the first `nq` lanes, and
+    /// with it the forward substitution `ddq ← D⁻¹ L⁻¹ ddq`; false if `M` is not positive
+    /// definite.
     ///
     /// # Performance
-    /// The factorisation is the longest dependency chain of a prediction step: no square
-    /// roots, one reciprocal per pivot, and every inner sum over independent products.
+    /// The longest dependency chain of a prediction step: no square roots, one
+    /// reciprocal per pivot, only the last product of each sum waiting for the element
+    /// just computed, and each pivot's reciprocal needed only for its own column.
     #[inline(always)]
-    fn solve(&mut self) -> Result<()> {
+    fn factorize(&mut self) -> bool {
         let n = self.n;
-        let (m, f, u) = (&self.mass_matrix, &mut self.factor, &mut self.unit);
-        // Row i: f[i][j] = L_ij D_j and u[i][j] = L_ij for j < i, D_i in f[i][i]. Only the
-        // last product of each sum waits for the element just computed, and a pivot's
-        // reciprocal is needed only for its own column of L.
+        let (m, u, x) = (&self.mass_matrix, &mut self.unit, &mut self.ddq);
+        // Row i of `f`: L_ij D_j for j < i; `u[i][j] = L_ij`.
+        let mut f = [0.0; L];
         for i in 0..n {
             for j in 0..i {
-                let mut s = m[i][j];
+                let mut s = m[j][i];
                 for k in 0..j {
-                    s -= f[i][k] * u[j][k];
+                    s -= f[k] * u[j][k];
                 }
-                f[i][j] = s;
+                f[j] = s;
             }
-            let mut d = m[i][i];
+            let (mut d, mut y) = (m[i][i], x[i]);
             for k in 0..i {
-                u[i][k] = f[i][k] * self.inv_diag[k];
-                d -= f[i][k] * u[i][k];
+                u[i][k] = f[k] * self.inv_diag[k];
+                d -= f[k] * u[i][k];
+                y -= u[i][k] * x[k];
             }
             if !(d > 0.0) {
-                return Err(ErgError::Invalid(
-                    "the mass matrix is not positive definite (a joint moves no mass?)".into(),
-                ));
+                return false;
             }
-            f[i][i] = d;
             self.inv_diag[i] = 1.0 / d;
+            x[i] = y;
         }
-        let x = &mut self.ddq;
-        // L y = b, then D z = y, then Lᵀ x = z.
         for i in 0..n {
-            let mut s = x[i];
-            for k in 0..i {
-                s -= u[i][k] * x[k];
-            }
-            x[i] = s;
+            x[i] *= self.inv_diag[i];
         }
+        true
+    }
+
+    /// `ddq ← L⁻ᵀ ddq`, completing `q̈ = M⁻¹ (K_P (q_v − q) − K_D q̇ − C q̇)`.
+    #[inline(always)]
+    fn back_substitute(&mut self) {
+        let (n, u, x) = (self.n, &self.unit, &mut self.ddq);
         for i in (0..n).rev() {
-            let mut s = x[i] * self.inv_diag[i];
+            let mut s = x[i];
             for k in i + 1..n {
                 s -= u[k][i] * x[k];
             }
             x[i] = s;
         }
-        Ok(())
     }
 }
 
 /// The closed-loop prediction as the rollout drives it, whatever the lane count.
 pub(crate) trait Prediction: std::fmt::Debug + Send + Sync {
-    /// Starts a prediction from the state `(q, dq)`, dimension `nq` each.
-    fn reset(&mut self, q: &[f64], dq: &[f64]);
-    /// The sample at the current state: world poses (into `poses`, dimension `nq`),
-    /// motion subspaces, world and composite inertias, gravity torques and body twists.
-    fn sample(&mut self, poses: &mut [Pose]);
-    /// The twist of body `b` at the world origin `(linear, angular)`, after `sample`.
-    fn twist(&self, b: usize) -> (Vector3<f64>, Vector3<f64>);
+    /// Starts a prediction from the state `(q, dq)` with the reference `q_v` held,
+    /// dimension `nq` each.
+    fn reset(&mut self, q: &[f64], dq: &[f64], q_v: &[f64]);
+    /// Everything at the current state that the step needs and the constraint checks
+    /// read: poses, gravity torques, twists, and the factorised dynamics.
+    fn sample(&mut self);
+    /// The world body poses of the last `sample`, into `poses` (dimension `nq`).
+    fn poses(&self, poses: &mut [Pose]);
+    /// The velocity of the point `point` (body coordinates) of body `b` and the body's
+    /// angular velocity, world axes, at the last `sample`.
+    fn point_velocity(&self, b: usize, point: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>);
     /// The kinetic energy `½ q̇ᵀ M q̇` at the last `sample`.
-    fn kinetic_energy(&mut self) -> f64;
-    /// One symplectic-Euler step of length `dt` from the last `sample` with the
-    /// reference `q_v` (dimension `nq`) held: `q̇ += dt q̈`, then `q += dt q̇`. An error
-    /// if the mass matrix is not positive definite.
-    fn advance(&mut self, q_v: &[f64], dt: f64) -> Result<()>;
+    fn kinetic_energy(&self) -> f64;
+    /// One symplectic-Euler step of length `dt` from the last `sample`:
+    /// `q̇ += dt q̈`, then `q += dt q̇`. An error if the mass matrix is not positive
+    /// definite.
+    fn advance(&mut self, dt: f64) -> Result<()>;
     /// Positions, velocities and gravity torques of the current sample, `nq` each.
     fn state(&self) -> (&[f64], &[f64], &[f64]);
     /// A boxed copy.
@@ -394,9 +571,10 @@ pub(crate) fn prediction(model: &Model, kp: &[f64], kd: &[f64]) -> Result<Box<dy
 }
 
 impl<const L: usize> Prediction for ClosedLoop<L> {
-    fn reset(&mut self, q: &[f64], dq: &[f64]) {
+    fn reset(&mut self, q: &[f64], dq: &[f64], q_v: &[f64]) {
         self.q[..self.n].copy_from_slice(q);
         self.dq[..self.n].copy_from_slice(dq);
+        self.q_v[..self.n].copy_from_slice(q_v);
         for l in 0..self.n {
             let (s, c) = (self.revolute[l] * q[l]).sin_cos();
             self.sin[l] = s;
@@ -405,174 +583,48 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
     }
 
     #[inline(always)]
-    fn sample(&mut self, poses: &mut [Pose]) {
-        let mut loc_rot = [[0.0; L]; 9];
-        let mut loc_pos = [[0.0; L]; 3];
-        for l in 0..L {
-            let (s, c) = (self.sin[l], self.cos[l]);
-            for k in 0..9 {
-                loc_rot[k][l] = c * self.rot_c[k][l] + s * self.rot_s[k][l] + self.rot_1[k][l];
-            }
-            let d = (1.0 - self.revolute[l]) * self.q[l];
-            for k in 0..3 {
-                loc_pos[k][l] = self.trans[k][l] + d * self.slide[k][l];
-            }
-        }
-        for i in 0..self.n {
-            let (lr, lp) = (get(&loc_rot, i), get(&loc_pos, i));
-            let (r, p) = match self.parent[i] {
-                usize::MAX => (lr, lp),
-                pa => {
-                    let (pr, pp) = (get(&self.rot, pa), get(&self.pos, pa));
-                    let t = [
-                        pr[0] * lp[0] + pr[1] * lp[1] + pr[2] * lp[2],
-                        pr[3] * lp[0] + pr[4] * lp[1] + pr[5] * lp[2],
-                        pr[6] * lp[0] + pr[7] * lp[1] + pr[8] * lp[2],
-                    ];
-                    (mul3(&pr, &lr), add(t, pp))
-                }
-            };
-            for k in 0..9 {
-                self.rot[k][i] = r[k];
-            }
-            set3(&mut self.pos, i, p);
-            poses[i] = Pose { rot: Matrix3::from_row_slice(&r), trans: Vector3::from(p) };
-        }
-        for l in 0..L {
-            let r = get(&self.rot, l);
-            let p = get3(&self.pos, l);
-            let rv = |v: [f64; 3]| {
-                [
-                    r[0] * v[0] + r[1] * v[1] + r[2] * v[2],
-                    r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
-                    r[6] * v[0] + r[7] * v[1] + r[8] * v[2],
-                ]
-            };
-            let w = rv(get3(&self.axis, l));
-            let rev = self.revolute[l];
-            // Revolute: the body point at the origin moves with ω × (0 − p) = p × ω.
-            set3(&mut self.s_ang, l, scale(w, rev));
-            set3(&mut self.s_lin, l, add(scale(cross(p, w), rev), scale(w, 1.0 - rev)));
-            let m = self.mass[l];
-            let c = add(rv(get3(&self.com, l)), p);
-            let ic = get(&self.inertia, l);
-            // R I_c Rᵀ, then the parallel-axis shift to the origin.
-            let t = [
-                [r[0] * ic[0] + r[1] * ic[3] + r[2] * ic[4], r[0] * ic[3] + r[1] * ic[1] + r[2] * ic[5], r[0] * ic[4] + r[1] * ic[5] + r[2] * ic[2]],
-                [r[3] * ic[0] + r[4] * ic[3] + r[5] * ic[4], r[3] * ic[3] + r[4] * ic[1] + r[5] * ic[5], r[3] * ic[4] + r[4] * ic[5] + r[5] * ic[2]],
-                [r[6] * ic[0] + r[7] * ic[3] + r[8] * ic[4], r[6] * ic[3] + r[7] * ic[1] + r[8] * ic[5], r[6] * ic[4] + r[7] * ic[5] + r[8] * ic[2]],
-            ];
-            let row = |a: usize| [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
-            let cc = dot(c, c);
-            let i_o = [
-                dot(t[0], row(0)) + m * (cc - c[0] * c[0]),
-                dot(t[1], row(1)) + m * (cc - c[1] * c[1]),
-                dot(t[2], row(2)) + m * (cc - c[2] * c[2]),
-                dot(t[0], row(1)) - m * c[0] * c[1],
-                dot(t[0], row(2)) - m * c[0] * c[2],
-                dot(t[1], row(2)) - m * c[1] * c[2],
-            ];
-            let h = scale(c, m);
-            set3(&mut self.b_h, l, h);
-            set3(&mut self.c_h, l, h);
-            for k in 0..6 {
-                self.b_i[k][l] = i_o[k];
-                self.c_i[k][l] = i_o[k];
-            }
-            self.c_m[l] = m;
-        }
-        for i in (0..self.n).rev() {
-            let pa = self.parent[i];
-            if pa != usize::MAX {
-                self.c_m[pa] += self.c_m[i];
-                for k in 0..3 {
-                    self.c_h[k][pa] += self.c_h[k][i];
-                }
-                for k in 0..6 {
-                    self.c_i[k][pa] += self.c_i[k][i];
-                }
-            }
-        }
-        for l in 0..L {
-            // Joint `l` carries its subtree accelerated upwards: the wrench
-            // (M up, H × up) at the origin.
-            let up = self.up;
-            let f_lin = scale(up, self.c_m[l]);
-            let f_ang = cross(get3(&self.c_h, l), up);
-            self.gravity[l] = dot(get3(&self.s_lin, l), f_lin) + dot(get3(&self.s_ang, l), f_ang);
-        }
-        for i in 0..self.n {
-            let (vl, va) = match self.parent[i] {
-                usize::MAX => ([0.0; 3], [0.0; 3]),
-                pa => (get3(&self.v_lin, pa), get3(&self.v_ang, pa)),
-            };
-            set3(&mut self.vp_lin, i, vl);
-            set3(&mut self.vp_ang, i, va);
-            let dq = self.dq[i];
-            set3(&mut self.v_lin, i, add(vl, scale(get3(&self.s_lin, i), dq)));
-            set3(&mut self.v_ang, i, add(va, scale(get3(&self.s_ang, i), dq)));
-        }
-    }
-
-    #[inline]
-    fn twist(&self, b: usize) -> (Vector3<f64>, Vector3<f64>) {
-        (Vector3::from(get3(&self.v_lin, b)), Vector3::from(get3(&self.v_ang, b)))
-    }
-
-    fn kinetic_energy(&mut self) -> f64 {
+    fn sample(&mut self) {
+        self.kinematics();
+        self.inertias();
+        self.newton_euler();
         self.mass_matrix();
+        self.factored = self.factorize();
+    }
+
+    fn poses(&self, poses: &mut [Pose]) {
+        for (i, pose) in poses.iter_mut().enumerate().take(self.n) {
+            *pose = Pose { rot: Matrix3::from_row_slice(&get(&self.rot, i)), trans: Vector3::from(get3(&self.pos, i)) };
+        }
+    }
+
+    fn point_velocity(&self, b: usize, point: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let r = get(&self.rot, b);
+        let p = [
+            r[0] * point.x + r[1] * point.y + r[2] * point.z,
+            r[3] * point.x + r[4] * point.y + r[5] * point.z,
+            r[6] * point.x + r[7] * point.y + r[8] * point.z,
+        ];
+        let (v, w) = (get3(&self.v_lin, b), get3(&self.v_ang, b));
+        // The body point at x moves with v_O + ω × x.
+        (Vector3::from(add(v, cross(w, add(p, get3(&self.pos, b))))), Vector3::from(w))
+    }
+
+    fn kinetic_energy(&self) -> f64 {
+        // Only M_ij with i ≥ j is stored, in row j (see `mass_matrix`).
         let mut e = 0.0;
-        for i in 0..self.n {
-            let row: f64 = (0..self.n).map(|j| self.mass_matrix[i][j] * self.dq[j]).sum();
-            e += 0.5 * self.dq[i] * row;
+        for j in 0..self.n {
+            let off: f64 = (j + 1..self.n).map(|i| self.mass_matrix[j][i] * self.dq[i]).sum();
+            e += self.dq[j] * (0.5 * self.mass_matrix[j][j] * self.dq[j] + off);
         }
         e
     }
 
     #[inline(always)]
-    fn advance(&mut self, q_v: &[f64], dt: f64) -> Result<()> {
-        for l in 0..L {
-            // The bias acceleration v_parent × (S q̇) of the body.
-            let dq = self.dq[l];
-            let (ml, ma) = (scale(get3(&self.s_lin, l), dq), scale(get3(&self.s_ang, l), dq));
-            let (vl, va) = (get3(&self.vp_lin, l), get3(&self.vp_ang, l));
-            set3(&mut self.a_lin, l, add(cross(va, ml), cross(vl, ma)));
-            set3(&mut self.a_ang, l, cross(va, ma));
+    fn advance(&mut self, dt: f64) -> Result<()> {
+        if !self.factored {
+            return Err(ErgError::Invalid("the mass matrix is not positive definite (a joint moves no mass?)".into()));
         }
-        for i in 0..self.n {
-            let pa = self.parent[i];
-            if pa != usize::MAX {
-                for k in 0..3 {
-                    self.a_lin[k][i] += self.a_lin[k][pa];
-                    self.a_ang[k][i] += self.a_ang[k][pa];
-                }
-            }
-        }
-        for l in 0..L {
-            let (m, h, io) = (self.mass[l], get3(&self.b_h, l), get(&self.b_i, l));
-            let (vl, va) = (get3(&self.v_lin, l), get3(&self.v_ang, l));
-            let (pl, pa) = apply_inertia(m, h, io, vl, va);
-            let (fl, fa) = apply_inertia(m, h, io, get3(&self.a_lin, l), get3(&self.a_ang, l));
-            // f = I a + v ×* (I v)
-            set3(&mut self.f_lin, l, add(fl, cross(va, pl)));
-            set3(&mut self.f_ang, l, add(fa, add(cross(vl, pl), cross(va, pa))));
-        }
-        for i in (0..self.n).rev() {
-            let pa = self.parent[i];
-            if pa != usize::MAX {
-                for k in 0..3 {
-                    self.f_lin[k][pa] += self.f_lin[k][i];
-                    self.f_ang[k][pa] += self.f_ang[k][i];
-                }
-            }
-        }
-        for l in 0..L {
-            let c_dq = dot(get3(&self.s_lin, l), get3(&self.f_lin, l)) + dot(get3(&self.s_ang, l), get3(&self.f_ang, l));
-            let q_v = if l < self.n { q_v[l] } else { 0.0 };
-            self.ddq[l] = self.kp[l] * (q_v - self.q[l]) - self.kd[l] * self.dq[l] - c_dq;
-        }
-        self.mass_matrix();
-        self.solve()?;
+        self.back_substitute();
         let mut big = 0.0f64;
         let mut step = [0.0; L];
         for l in 0..L {

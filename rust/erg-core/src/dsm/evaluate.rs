@@ -167,7 +167,7 @@ impl Dsm {
             _ => 1,
         };
         let ee = &model.frames[model.ee_frame];
-        self.prediction.reset(q, dq);
+        self.prediction.reset(q, dq, q_v);
         let mut run = [Running::NONE; 9];
         self.bounds.reset();
         if let Some(screen) = self.screen.as_mut() {
@@ -176,7 +176,7 @@ impl Dsm {
         let mut energy_terminal = 0.0;
         for k in 0..=steps {
             let t = k as f64 * dt;
-            self.prediction.sample(&mut self.data.body_poses);
+            self.prediction.sample();
             let (q_k, dq_k, gravity) = self.prediction.state();
             let (mut m_tau, mut m_pos, mut m_spd) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
             for (i, j) in model.joints.iter().enumerate() {
@@ -190,10 +190,7 @@ impl Dsm {
             run[Class::JointPosition.index()].update(m_pos - s.joint_position.delta, k, None);
             run[Class::JointSpeed.index()].update(m_spd - s.joint_speed.delta, k, None);
             if let Some(b) = ee.body {
-                // Twist of the end-effector body at the world origin, shifted to the frame.
-                let (lin, ang) = self.prediction.twist(b);
-                let p = self.data.body_poses[b].transform_point(&ee.placement.trans);
-                let v = lin + ang.cross(&p);
+                let (v, ang) = self.prediction.point_velocity(b, &ee.placement.trans);
                 run[Class::EeLinearSpeed.index()].update(s.v_max - v.norm() - s.ee_linear.delta, k, None);
                 run[Class::EeAngularSpeed.index()].update(s.omega_max - ang.norm() - s.ee_angular.delta, k, None);
             }
@@ -216,6 +213,7 @@ impl Dsm {
                     // Every human shape also approaches at `human_speed`: a common shift.
                     let shift = s.human_speed * t;
                     let raw = PerClass { obstacles: cutoff[0], humans: cutoff[1] + shift, self_collision: cutoff[2] };
+                    self.prediction.poses(&mut self.data.body_poses);
                     let mins = screen.min_distances(model, &self.data, g, scene, ws, q_k, t, &raw)?;
                     let found = [mins.obstacles, MinPair { value: mins.humans.value - shift, ..mins.humans }, mins.self_collision];
                     for c in 0..3 {
@@ -245,7 +243,7 @@ impl Dsm {
                 energy_terminal = self.prediction.kinetic_energy() + potential;
                 break;
             }
-            self.prediction.advance(q_v, dt)?;
+            self.prediction.advance(dt)?;
         }
         let s = &self.settings;
         let kappa = [
