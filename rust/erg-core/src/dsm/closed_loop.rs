@@ -40,8 +40,8 @@ pub(crate) struct ClosedLoop<const L: usize> {
     n: usize,
     /// Parent lane of each body, `usize::MAX` for the base.
     parent: [usize; L],
-    /// `(i, j)` for every body `i` and every proper ancestor `j` of it.
-    ancestors: Vec<(usize, usize)>,
+    /// `subtree[j][i]`: 1 if body `j` supports body `i` (or is it), else 0.
+    subtree: [[f64; L]; L],
     /// 1 for revolute joints, 0 for prismatic joints and padding.
     revolute: Lanes<L>,
     /// The joint's local rotation is `c · rot_c + s · rot_s + rot_1` with `(s, c)` the
@@ -103,6 +103,8 @@ pub(crate) struct ClosedLoop<const L: usize> {
     inv_diag: Lanes<L>,
     /// Whether the last factorisation succeeded.
     factored: bool,
+    /// Whether the CPU runs the AVX2 build of the step (detected once, at construction).
+    avx2: bool,
     /// `K_P (q_v − q) − K_D q̇ − C q̇`, then `q̈`.
     ddq: Lanes<L>,
 }
@@ -181,6 +183,18 @@ fn sin_cos_small(d: f64) -> (f64, f64) {
     (s, c)
 }
 
+/// Whether this CPU has AVX2 and FMA (x86-64 only; the portable build runs elsewhere).
+fn avx2_detected() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 impl<const L: usize> ClosedLoop<L> {
     /// The closed loop of `model` under the gains `kp`, `kd` (dimension `nq` each).
     ///
@@ -195,7 +209,7 @@ impl<const L: usize> ClosedLoop<L> {
         let mut s = ClosedLoop {
             n,
             parent: [usize::MAX; L],
-            ancestors: Vec::new(),
+            subtree: [[0.0; L]; L],
             revolute: [0.0; L],
             rot_c: [[0.0; L]; 9],
             rot_s: [[0.0; L]; 9],
@@ -234,6 +248,7 @@ impl<const L: usize> ClosedLoop<L> {
             unit: [[0.0; L]; L],
             inv_diag: [1.0; L],
             factored: false,
+            avx2: avx2_detected(),
             ddq: [0.0; L],
         };
         for l in 0..L {
@@ -271,7 +286,9 @@ impl<const L: usize> ClosedLoop<L> {
             }
             s.kp[l] = kp[l];
             s.kd[l] = kd[l];
-            s.ancestors.extend(model.supports[l].iter().filter(|&&a| a != l).map(|&a| (l, a)));
+            for &a in &model.supports[l] {
+                s.subtree[a][l] = 1.0;
+            }
         }
         Ok(s)
     }
@@ -462,12 +479,16 @@ impl<const L: usize> ClosedLoop<L> {
             let (fl, fa) = apply_inertia(self.c_m[l], get3(&self.c_h, l), get(&self.c_i, l), sl, sa);
             set3(&mut col_lin, l, fl);
             set3(&mut col_ang, l, fa);
-            self.mass_matrix[l][l] = dot(sl, fl) + dot(sa, fa);
         }
-        // M_ij = S_j · (I_i^c S_i) for every ancestor j of i.
-        for &(i, j) in &self.ancestors {
-            self.mass_matrix[j][i] =
-                dot(get3(&self.s_lin, j), get3(&col_lin, i)) + dot(get3(&self.s_ang, j), get3(&col_ang, i));
+        // M_ij = S_j · (I_i^c S_i) for every i that body j supports (i itself included):
+        // row j over all lanes at once, masked to j's subtree.
+        for j in 0..self.n {
+            let (sl, sa) = (get3(&self.s_lin, j), get3(&self.s_ang, j));
+            let (row, mask) = (&mut self.mass_matrix[j], &self.subtree[j]);
+            for i in 0..L {
+                let m = sl[0] * col_lin[0][i] + sl[1] * col_lin[1][i] + sl[2] * col_lin[2][i];
+                row[i] = mask[i] * (m + sa[0] * col_ang[0][i] + sa[1] * col_ang[1][i] + sa[2] * col_ang[2][i]);
+            }
         }
     }
 
@@ -582,13 +603,13 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
         }
     }
 
-    #[inline(always)]
     fn sample(&mut self) {
-        self.kinematics();
-        self.inertias();
-        self.newton_euler();
-        self.mass_matrix();
-        self.factored = self.factorize();
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: the CPU was found to support AVX2 and FMA in `new`.
+            return unsafe { self.sample_avx2() };
+        }
+        self.sample_lanes();
     }
 
     fn poses(&self, poses: &mut [Pose]) {
@@ -619,8 +640,50 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
         e
     }
 
-    #[inline(always)]
     fn advance(&mut self, dt: f64) -> Result<()> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: as in `sample`.
+            return unsafe { self.advance_avx2(dt) };
+        }
+        self.advance_lanes(dt)
+    }
+
+    fn state(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.q[..self.n], &self.dq[..self.n], &self.gravity[..self.n])
+    }
+
+    fn boxed_clone(&self) -> Box<dyn Prediction> {
+        Box::new(self.clone())
+    }
+}
+
+impl<const L: usize> ClosedLoop<L> {
+    /// [`Prediction::sample`] compiled for AVX2: twice the lanes per instruction.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn sample_avx2(&mut self) {
+        self.sample_lanes();
+    }
+
+    /// [`Prediction::advance`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn advance_avx2(&mut self, dt: f64) -> Result<()> {
+        self.advance_lanes(dt)
+    }
+
+    #[inline(always)]
+    fn sample_lanes(&mut self) {
+        self.kinematics();
+        self.inertias();
+        self.newton_euler();
+        self.mass_matrix();
+        self.factored = self.factorize();
+    }
+
+    #[inline(always)]
+    fn advance_lanes(&mut self, dt: f64) -> Result<()> {
         if !self.factored {
             return Err(ErgError::Invalid("the mass matrix is not positive definite (a joint moves no mass?)".into()));
         }
@@ -651,13 +714,5 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
             }
         }
         Ok(())
-    }
-
-    fn state(&self) -> (&[f64], &[f64], &[f64]) {
-        (&self.q[..self.n], &self.dq[..self.n], &self.gravity[..self.n])
-    }
-
-    fn boxed_clone(&self) -> Box<dyn Prediction> {
-        Box::new(self.clone())
     }
 }
