@@ -716,3 +716,40 @@ impl<const L: usize> ClosedLoop<L> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ARM: &str = r#"<robot name="arm">
+      <link name="base"/>
+      <link name="a"><inertial><origin xyz="0 0 0.2"/><mass value="3"/><inertia ixx="0.05" ixy="0.001" ixz="0" iyy="0.04" iyz="0.002" izz="0.02"/></inertial></link>
+      <link name="b"><inertial><origin xyz="0.1 0 0.1"/><mass value="1.5"/><inertia ixx="0.01" ixy="0" ixz="0.001" iyy="0.02" iyz="0" izz="0.015"/></inertial></link>
+      <link name="c"><inertial><origin xyz="0 0.05 0"/><mass value="0.8"/><inertia ixx="0.004" ixy="0" ixz="0" iyy="0.003" iyz="0" izz="0.002"/></inertial></link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0 0.3"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="100" velocity="3"/></joint>
+      <joint name="j2" type="prismatic"><parent link="a"/><child link="b"/><origin xyz="0 0 0.4" rpy="0 0.3 0"/><axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" effort="100" velocity="1"/></joint>
+      <joint name="j3" type="revolute"><parent link="b"/><child link="c"/><origin xyz="0.2 0 0.1" rpy="0 0 0.5"/><axis xyz="0.6 0 0.8"/><limit lower="-3" upper="3" effort="50" velocity="3"/></joint>
+    </robot>"#;
+
+    #[test]
+    fn portable_and_avx2_builds_agree() {
+        let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
+        let mut a = ClosedLoop::<8>::new(&model, &[30.0, 200.0, 5.0], &[3.0, 20.0, 0.5]).unwrap();
+        let mut b = a.clone();
+        a.avx2 = false;
+        for c in [&mut a, &mut b] {
+            c.reset(&[0.2, 0.1, -0.4], &[0.5, -0.2, 1.0], &[1.0, -0.2, 0.3]);
+            for _ in 0..300 {
+                c.sample();
+                c.advance(1e-3).unwrap();
+            }
+            c.sample();
+        }
+        let (qa, dqa, ga) = a.state();
+        let (qb, dqb, gb) = b.state();
+        for (x, y) in qa.iter().chain(dqa).chain(ga).zip(qb.iter().chain(dqb).chain(gb)) {
+            assert!((x - y).abs() <= 1e-15 * (1.0 + y.abs()), "{x} vs {y}");
+        }
+        assert!(qa.iter().zip([0.2, 0.1, -0.4]).any(|(q, q0)| (q - q0).abs() > 0.05), "the arm moved");
+    }
+}
