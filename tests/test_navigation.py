@@ -116,24 +116,49 @@ def test_field_matches_its_definition():
 
 
 def test_humans_use_their_own_margins():
-    """Pairs with an obstacle of group "humans" take [humans] ζ, δ (a stand-in robot and
-    scene, to pin the numbers)."""
-
-    class Scene:
-        def obstacles(self):
-            return [{"id": 0, "group": "obstacles"}, {"id": 1, "group": "humans"}]
+    """Pairs of the humans class take [humans] ζ, δ, and the core is asked for each class's
+    ζ (a stand-in robot, to pin the numbers)."""
 
     class Robot:
         nq, q_min, q_max = 2, np.array([-3.0, -3.0]), np.array([3.0, 3.0])
 
-        def distances(self, q, scene):
-            return {"kind": np.array([0, 0, 1]), "other": np.array([0, 1, 0]),
-                    "distance": np.array([0.1, 0.1, 0.03]), "gradient": np.eye(3, 2)}
+        def near_pairs(self, q, scene, zeta):
+            np.testing.assert_array_equal(zeta, [CFG.obstacles.zeta, CFG.humans.zeta, CFG.self_collision.zeta])
+            return np.array([0, 1, 2]), np.array([0.1, 0.1, 0.03]), np.eye(3, 2), 0.03
 
-    value = NavigationField(Robot(), Scene(), CFG).evaluate(np.zeros(2), np.zeros(2))
+    value = NavigationField(Robot(), None, CFG).evaluate(np.zeros(2), np.zeros(2))
     ob, hu = CFG.obstacles, CFG.humans
     expected = [(ob.zeta - 0.1) / (ob.zeta - ob.delta), (hu.zeta - 0.1) / (hu.zeta - hu.delta)]
     np.testing.assert_allclose(value.repulsion, expected)  # the self pair has no gradient
+    assert value.active_pairs == 3 and value.min_distance == 0.03
+
+
+def test_near_pairs_are_the_distances_within_their_class_margin():
+    """``robot.near_pairs`` == ``robot.distances`` filtered by the class of each pair (from
+    the scene's groups), in pair order, bit for bit; the minimum over every pair."""
+    scene, _ = scenes.benchmark_scene()
+    groups = {o["id"]: o["group"] for o in scene.obstacles()}
+    codes = {"obstacles": 0, "humans": 1}
+    zeta = np.array([CFG.obstacles.zeta, CFG.humans.zeta, CFG.self_collision.zeta])
+    seen = np.zeros(3, dtype=int)
+    for s in (scene, None):
+        for q in [Q_START, *random_configs(100, 9)]:
+            pairs = ROBOT.distances(q, s)
+            cls = np.array([2 if k == 1 else codes[groups[o]] for k, o in zip(pairs["kind"], pairs["other"])], dtype=np.int64)
+            near = pairs["distance"] < zeta[cls]
+            got_cls, got_d, got_g, got_min = ROBOT.near_pairs(q, s, zeta)
+            np.testing.assert_array_equal(got_cls, cls[near])
+            np.testing.assert_array_equal(got_d, pairs["distance"][near])
+            np.testing.assert_array_equal(got_g, pairs["gradient"][near])
+            assert got_g.shape == (near.sum(), 7) and got_min == pairs["distance"].min()
+            seen += np.bincount(got_cls, minlength=3)
+    assert np.all(seen > 0)  # every class was exercised
+
+
+@pytest.mark.parametrize("zeta", [np.zeros(2), None, "abc", np.zeros((3, 1))])
+def test_near_pairs_refuses_bad_margins(zeta):
+    with pytest.raises(ValueError, match="zeta"):
+        ROBOT.near_pairs(Q_START, None, zeta)
 
 
 def test_one_distance_call_per_evaluation():
@@ -141,20 +166,18 @@ def test_one_distance_call_per_evaluation():
 
     class Counting:
         def __init__(self, robot):
-            self.robot, self.calls = robot, 0
+            self.robot, self.calls = robot, []
 
         def __getattr__(self, name):
+            self.calls.append(name)
             return getattr(self.robot, name)
-
-        def distances(self, q, s):
-            self.calls += 1
-            return self.robot.distances(q, s)
 
     robot = Counting(ROBOT)
     field = NavigationField(robot, scene, CFG)
+    robot.calls.clear()
     field.evaluate(Q_START, Q_START + 0.3)
     field.evaluate(Q_START, Q_START + 0.3)
-    assert robot.calls == 2
+    assert robot.calls == ["near_pairs", "near_pairs"]
 
 
 # -- circulation: never into an obstacle --------------------------------------------------
@@ -316,13 +339,43 @@ def test_step_info_and_two_crossings(gov):
 
     gov.dsm._core = CoreSpy()
     q_v = gov.step(Q_START, np.zeros(7), 1e-3)
-    assert calls == ["distances", "dsm"]
+    assert calls == ["near_pairs", "dsm"]
     info = gov.info
     assert info["delta"] >= 0.0
     np.testing.assert_allclose(q_v, Q_START + 1e-3 * info["delta"] * info["rho"], atol=1e-15)
     assert set(info["classes"]) >= {"torque", "joint_position", "obstacles", "self_collision", "terminal"}
     assert info["limiting_class"] in info["classes"]
     assert 0.0 < info["dsm_share"] <= 1.0 and info["compute_time"] > 0.0
+
+
+def test_step_info_is_the_steps_own(gov):
+    """The info dict, built when read, describes its step: every documented entry, the
+    field and the DSM as they were then (not as a later evaluation left them), the same
+    dict at every read."""
+    q_v_before = gov.q_v
+    gov.step(Q_START, np.zeros(7), 1e-3)
+    expected_field = gov.field.evaluate(q_v_before, gov.q_r)
+    delta = gov.dsm.evaluate(Q_START, np.zeros(7), q_v_before)
+    expected_dsm = dict(gov.dsm.info)
+    gov.dsm.evaluate(Q_START + 0.1, np.full(7, 0.5), Q_START)  # another state: other details
+    assert gov.dsm.info["classes"] != expected_dsm["classes"]
+    info = gov.info
+    assert info is gov.info
+    assert set(info) == {"delta", "rho", "rho_parts", "classes", "limiting_class", "limiting_sample",
+                         "limiting_pair", "active_pairs", "min_distance", "at_target", "compute_time",
+                         "dsm_time", "dsm_share"}
+    assert info["delta"] == delta
+    for key in ("classes", "limiting_class", "limiting_sample", "limiting_pair"):
+        assert info[key] == expected_dsm[key], key
+    np.testing.assert_array_equal(info["rho"], expected_field.rho)
+    for part, value in info["rho_parts"].items():
+        np.testing.assert_array_equal(value, getattr(expected_field, part))
+    assert info["active_pairs"] == expected_field.active_pairs
+    assert info["min_distance"] == expected_field.min_distance
+    assert info["at_target"] is False
+    assert info["dsm_time"] <= info["compute_time"]
+    gov.reset(Q_START)
+    assert gov.info == {}
 
 
 def test_torque_is_pd_plus_gravity(gov):

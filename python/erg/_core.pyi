@@ -81,6 +81,13 @@ class Robot:
         """Every robot–obstacle and self pair: ``kind``, ``shape``, ``link``, ``other``,
         ``distance`` (P,), ``point_robot``, ``point_other``, ``normal`` (P, 3),
         ``gradient`` (P, nq)."""
+    def near_pairs(
+        self, q: _ArrayLike, scene: Scene | None, zeta: _ArrayLike
+    ) -> tuple[npt.NDArray[np.int64], _Array, _Array, float]:
+        """The pairs closer than their class's influence margin ``zeta`` (3,: obstacles,
+        humans, self), for the navigation field: ``(cls, distance, gradient,
+        min_distance)``, class codes (m,) (0 obstacles, 1 humans, 2 self), signed
+        distances (m,), gradients (m, nq), and the smallest distance over all pairs."""
     def min_distance(self, q: _ArrayLike, scene: Scene) -> float: ...
     def min_self_distance(self, q: _ArrayLike) -> float: ...
     @property
@@ -136,10 +143,22 @@ class Dsm:
     """The dynamic safety margin (``erg.DynamicSafetyMargin`` wraps it)."""
 
     def __init__(self, robot: Robot, scene: Scene | None, settings: Mapping[str, Any]) -> None: ...
-    def evaluate(self, q: _ArrayLike, dq: _ArrayLike, q_v: _ArrayLike, record: bool = False) -> dict[str, Any]:
+    def evaluate(self, q: _ArrayLike, dq: _ArrayLike, q_v: _ArrayLike, record: bool = False) -> DsmReport:
         """Δ and its details; releases the GIL."""
     def trajectory(self) -> tuple[_Array, _Array, _Array, _Array]:
         """The last recorded prediction: t (N+1,), q, dq, tau (N+1, nq)."""
     @property
     def lever(self) -> _Array:
         """(nq,) lever arms r_j bounding robot-point speeds, m/rad."""
+
+class DsmReport:
+    """One ``Dsm.evaluate``: Δ and the compute time, the details built on demand."""
+
+    @property
+    def delta(self) -> float: ...
+    @property
+    def compute_time(self) -> float:
+        """Wall time of the evaluation in the core, s."""
+    def as_dict(self) -> dict[str, Any]:
+        """delta, classes, samples, limiting_class, limiting_sample, limiting_pair,
+        energy_max, energy_terminal, horizon_samples, compute_time."""

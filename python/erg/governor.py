@@ -52,7 +52,8 @@ class Governor:
             ``limiting_pair``, ``active_pairs``, ``min_distance`` (m, at q_v),
             ``at_target``, ``compute_time`` (s, the whole step), ``dsm_time`` (s) and
             ``dsm_share`` (its fraction of the step); and after :meth:`set_target_pose`,
-            ``ik`` (the :class:`erg.ik.IKResult`).
+            ``ik`` (the :class:`erg.ik.IKResult`). Built when first read after a step
+            (the real-time path only keeps what it is made of).
         last_ik: the last :class:`erg.ik.IKResult`, or None.
     """
 
@@ -69,7 +70,9 @@ class Governor:
         self._q_r = np.zeros(self.nq)
         self._ready = False
         self.last_ik: ik.IKResult | None = None
-        self.info: dict[str, Any] = {}
+        # info, or None while it is still to be built from _last (what the last step left).
+        self._info: dict[str, Any] | None = {}
+        self._last: tuple | None = None
 
     # -- state ------------------------------------------------------------------------
 
@@ -80,6 +83,40 @@ class Governor:
     @property
     def q_r(self) -> np.ndarray:
         return self._q_r.copy()
+
+    @property
+    def info(self) -> dict[str, Any]:
+        if self._info is None:
+            self._info = self._step_info(*self._last)
+        return self._info
+
+    def _step_info(self, nf, delta, report, q_v, q_r, last_ik, elapsed: float) -> dict[str, Any]:
+        """The :attr:`info` of a step from what it left: the field value, Δ and the DSM
+        report, the new q_v, the target, the last IK result and the step's wall time."""
+        dsm_info = report.as_dict()
+        info = {
+            "delta": delta,
+            "rho": nf.rho,
+            "rho_parts": {
+                "attraction": nf.attraction,
+                "joint_range": nf.joint_range,
+                "repulsion": nf.repulsion,
+                "circulation": nf.circulation,
+            },
+            "classes": dsm_info["classes"],
+            "limiting_class": dsm_info["limiting_class"],
+            "limiting_sample": dsm_info["limiting_sample"],
+            "limiting_pair": dsm_info["limiting_pair"],
+            "active_pairs": nf.active_pairs,
+            "min_distance": nf.min_distance,
+            "at_target": bool((q_v == q_r).all()),  # same shapes: no array_equal checks
+            "compute_time": elapsed,
+            "dsm_time": report.compute_time,
+            "dsm_share": report.compute_time / elapsed,
+        }
+        if last_ik is not None:
+            info["ik"] = last_ik
+        return info
 
     def _vector(self, x, name: str) -> np.ndarray:
         return joint_vector(x, self.nq, name)
@@ -97,7 +134,7 @@ class Governor:
         q = self._vector(q, "q")
         self._q_v, self._q_r = q, q.copy()
         self._ready = True
-        self.info = {}
+        self._info, self._last = {}, None
 
     def set_target(self, q_r) -> None:
         """Set the joint-space target. It need not be admissible: ``q_v`` then settles at
@@ -148,7 +185,7 @@ class Governor:
         and the dynamic safety margin Δ from the measured state (one Rust call, the GIL
         released), then ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
         capped so that ``q_v`` never passes ``q_r``: where it would, it lands on it.
-        Nothing else runs but small numpy temporaries.
+        Nothing else runs but small numpy temporaries; :attr:`info` is built when read.
 
         Args:
             q: (nq,) measured joint positions, rad.
@@ -174,7 +211,6 @@ class Governor:
 
         nf = self.field.evaluate(q_v, q_r)
         delta = self.dsm.evaluate(q, dq, q_v)
-        dsm_info = self.dsm.info
 
         s = dt * delta
         e = q_r - q_v
@@ -182,32 +218,13 @@ class Governor:
         # ρ_att = e / max(‖e‖, η): the attraction moves q_v by s / max(‖e‖, η) of the way
         # to q_r; at most all of it.
         reach = min(s / max(dist, self.field.eta), 1.0)
-        self._q_v = q_v + reach * e + s * (nf.rho - nf.attraction)
+        self._q_v = q_v = q_v + reach * e + s * (nf.rho - nf.attraction)
 
-        elapsed = time.perf_counter() - start
-        self.info = {
-            "delta": delta,
-            "rho": nf.rho,
-            "rho_parts": {
-                "attraction": nf.attraction,
-                "joint_range": nf.joint_range,
-                "repulsion": nf.repulsion,
-                "circulation": nf.circulation,
-            },
-            "classes": dsm_info["classes"],
-            "limiting_class": dsm_info["limiting_class"],
-            "limiting_sample": dsm_info["limiting_sample"],
-            "limiting_pair": dsm_info["limiting_pair"],
-            "active_pairs": nf.active_pairs,
-            "min_distance": nf.min_distance,
-            "at_target": bool((self._q_v == q_r).all()),  # same shapes: no array_equal checks
-            "compute_time": elapsed,
-            "dsm_time": dsm_info["compute_time"],
-            "dsm_share": dsm_info["compute_time"] / elapsed,
-        }
-        if self.last_ik is not None:
-            self.info["ik"] = self.last_ik
-        return self._q_v.copy()
+        # The info dict is built from these when read (q_v and q_r are never changed in
+        # place, only replaced).
+        self._last = (nf, delta, self.dsm.report, q_v, q_r, self.last_ik, time.perf_counter() - start)
+        self._info = None
+        return q_v.copy()
 
     def torque(self, q, dq) -> np.ndarray:
         """PD+g on the current ``q_v``: ``K_P (q_v − q) − K_D q̇ + g(q)``, the gains of

@@ -11,7 +11,7 @@ state), ``ρ = ρ_att + ρ_q + ρ_rep + ρ_circ``:
   distance ``d_j`` at ``q_v``: amplitude ``a_j = max((ζ_c − d_j) / (ζ_c − δ_c), 0)`` (ζ_c, δ_c of
   the pair's class: ``obstacles``, ``humans`` or ``self_collision``) along the normalized
   joint-space gradient ``ĝ_j = ∇_q d_j / ‖∇_q d_j‖`` (``J_pᵀ n``, and ``(J_a − J_b)ᵀ n`` for self
-  pairs, as returned by ``robot.distances``);
+  pairs, as returned by ``robot.distances`` and ``robot.near_pairs``);
 - circulation ``ρ_circ`` (see :func:`circulation`): the attraction's component tangent to every
   active constraint, scaled by ``navigation.circulation`` × the largest repulsion amplitude.
 
@@ -24,8 +24,9 @@ within their influence margins, and it vanishes where the attraction does, so it
 equilibrium of its own.
 
 Only the pairs within their influence margin (``d_j < ζ_c``) contribute; the work on them is
-vectorized (no Python loop over pairs).  One evaluation makes one call into the Rust core
-(``robot.distances``), plus a scene look-up only when obstacles were added since the last one.
+vectorized (no Python loop over pairs).  One evaluation makes one call into the Rust core,
+``robot.near_pairs``, which returns just those pairs (class, distance, gradient) and the
+smallest distance over all of them: no per-pair names, no scene look-up.
 """
 
 from __future__ import annotations
@@ -153,17 +154,17 @@ def circulation(rho_att: np.ndarray, normals: np.ndarray, amplitude: float, gain
     scale = gain * amplitude
     att_norm = math.sqrt(rho_att @ rho_att)
     if normals.shape[0] == 0 or scale == 0.0 or att_norm == 0.0:
-        return np.zeros_like(rho_att)
+        return np.zeros(rho_att.shape)
     if normals.shape[0] >= rho_att.size:
         # With at least nq constraints N is usually of full rank, and its singular values
         # alone (about half the cost of the full SVD) then show no tangent space is left.
         sv = np.linalg.svd(normals, compute_uv=False)
         if sv[-1] > _RANK_TOL * sv[0]:
-            return np.zeros_like(rho_att)
+            return np.zeros(rho_att.shape)
     _, sv, vt = np.linalg.svd(normals, full_matrices=False)
     row_space = vt[sv > _RANK_TOL * sv[0]]
     if row_space.shape[0] == rho_att.size:  # no tangent space left: t would be rounding noise
-        return np.zeros_like(rho_att)
+        return np.zeros(rho_att.shape)
     t = rho_att - row_space.T @ (row_space @ rho_att)
     return (scale * att_norm / max(math.sqrt(t @ t), _TANGENT_FLOOR * att_norm)) * t
 
@@ -195,7 +196,8 @@ class NavigationField:
     """ρ(q_v, q_r) for one robot in one scene, with the configuration's parameters.
 
     Args:
-        robot: an ``erg.Robot`` (its ``distances`` gives signed distances and gradients).
+        robot: an ``erg.Robot`` (its ``near_pairs`` gives the signed distances and
+            gradients of the pairs within their influence margin).
         scene: an ``erg.Scene``, or None for free space (self-collisions still repel).
             Obstacles may move, be added or removed between evaluations.
         config: an ``erg.Config``; ``navigation`` gives η, ζ_q, δ_q and the circulation
@@ -213,39 +215,10 @@ class NavigationField:
         self.q_min = np.asarray(robot.q_min, dtype=np.float64)
         self.q_max = np.asarray(robot.q_max, dtype=np.float64)
         tables = [getattr(config, name) for name in CLASS_NAMES]
+        # Per class code (the ``cls`` of ``robot.near_pairs``): ζ and δ.
         self._zeta = np.array([t.zeta for t in tables])
         self._delta = np.array([t.delta for t in tables])
         self._eye = np.eye(robot.nq)
-        # Obstacle id -> class code (OBSTACLES or HUMANS); ids are never reused by a Scene,
-        # so an id beyond the table means obstacles were added and the table is rebuilt.
-        self._group = np.zeros(0, dtype=np.intp)
-        # Per-pair ζ and δ of the last pair layout (the ``kind`` and ``other`` columns of
-        # ``robot.distances``): the layout only changes with the scene's obstacles, so the
-        # class look-up runs once per scene change rather than once per evaluation.
-        self._layout: tuple[bytes, bytes] | None = None
-        self._pair_zeta = self._pair_delta = np.zeros(0)
-
-    def _obstacle_classes(self, ids: np.ndarray) -> np.ndarray:
-        """Class codes of obstacle ids, refreshing the id table when a new id shows up."""
-        if ids.size and ids.max() >= self._group.size:
-            obstacles = self.scene.obstacles()
-            table = np.full(max(o["id"] for o in obstacles) + 1, OBSTACLES, dtype=np.intp)
-            for o in obstacles:  # once per scene change, not per evaluation
-                if o["group"] == "humans":
-                    table[o["id"]] = HUMANS
-            self._group = table
-        return self._group[ids]
-
-    def _pair_margins(self, kind: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(ζ, δ) of every pair, (P,) each, recomputed only when the pair layout changes."""
-        layout = (kind.tobytes(), other.tobytes())
-        if layout != self._layout:
-            cls = np.full(kind.shape, SELF, dtype=np.intp)
-            obstacle = kind == 0
-            cls[obstacle] = self._obstacle_classes(other[obstacle])
-            self._pair_zeta, self._pair_delta = self._zeta[cls], self._delta[cls]
-            self._layout = layout
-        return self._pair_zeta, self._pair_delta
 
     def evaluate(self, q_v: np.ndarray, q_r: np.ndarray) -> FieldValue:
         """ρ at ``q_v`` towards ``q_r``.
@@ -260,26 +233,21 @@ class NavigationField:
         att = attraction(q_v, q_r, self.eta)
         joint = joint_range_repulsion(q_v, self.q_min, self.q_max, self.zeta_q, self.delta_q)
 
-        pairs = self.robot.distances(q_v, self.scene)
-        distance = pairs["distance"]
-        zeta, delta = self._pair_margins(pairs["kind"], pairs["other"])
-        # Pairs beyond their influence margin contribute nothing: only the (few) active ones
-        # are gathered.
-        active = np.flatnonzero(distance < zeta)
-        if active.size:
-            amplitude, direction = distance_repulsion(
-                pairs["gradient"][active], distance[active], zeta[active], delta[active]
-            )
+        # Only the pairs within their influence margin, from the core.
+        cls, distance, gradient, min_distance = self.robot.near_pairs(q_v, self.scene, self._zeta)
+        active = distance.size
+        if active:
+            amplitude, direction = distance_repulsion(gradient, distance, self._zeta[cls], self._delta[cls])
             rep = amplitude @ direction
         else:
-            rep = np.zeros_like(att)
+            rep = np.zeros(att.shape)
 
-        if self.gain > 0.0 and active.size:
-            near_limit = joint != 0.0  # the joints within ζ_q of a limit
-            normals = np.concatenate((direction, self._eye[near_limit])) if near_limit.any() else direction
-            circ = circulation(att, normals, float(np.maximum.reduce(amplitude)), self.gain)
+        if self.gain > 0.0 and active:
+            # The joints within ζ_q of a limit are active constraints too.
+            normals = np.concatenate((direction, self._eye[joint != 0.0])) if joint.any() else direction
+            circ = circulation(att, normals, float(amplitude.max()), self.gain)
         else:
-            circ = np.zeros_like(att)
+            circ = np.zeros(att.shape)
 
         return FieldValue(
             rho=att + joint + rep + circ,
@@ -287,6 +255,6 @@ class NavigationField:
             joint_range=joint,
             repulsion=rep,
             circulation=circ,
-            active_pairs=int(active.size),
-            min_distance=float(np.minimum.reduce(distance)) if distance.size else float("inf"),
+            active_pairs=active,
+            min_distance=min_distance,
         )

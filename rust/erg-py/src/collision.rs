@@ -7,10 +7,10 @@ use std::path::Path;
 
 use erg_core::algorithms::forward_kinematics;
 use erg_core::geometry::{
-    distances, min_distances, Core, DistanceWorkspace, PairKind, PerClass, RobotGeometry, Scene as CoreScene,
+    distances, min_distances, Core, DistanceWorkspace, Group, PairKind, PerClass, RobotGeometry, Scene as CoreScene,
 };
 use erg_core::{Data, Model};
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -24,6 +24,10 @@ pub struct RobotCollision {
     /// Stands in for `scene=None` (self pairs only).
     empty: CoreScene,
 }
+
+/// What `near_pairs` returns: class codes (m,), distances (m,), gradients (m, nq), and
+/// the smallest distance over all pairs.
+pub type NearPairs<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>, f64);
 
 /// The model, workspace and SRDF of a robot, borrowed together with its collision state.
 pub struct RobotParts<'a> {
@@ -98,6 +102,40 @@ impl RobotParts<'_> {
         out.set_item("normal", to_array2(py, &flat(&|k| res[k].normal.into()), res.len(), 3))?;
         out.set_item("gradient", to_array2(py, ws.gradients(), res.len(), nq))?;
         Ok(out)
+    }
+
+    /// `robot.near_pairs(q, scene, zeta)`: the pairs closer than their class's influence
+    /// margin, for the navigation field: class codes (0 obstacles, 1 humans, 2 self),
+    /// signed distances, gradients (m, nq), and the smallest distance over all pairs.
+    pub fn near_pairs<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        scene: Option<&CoreScene>,
+        zeta: &Bound<'py, PyAny>,
+    ) -> Result<NearPairs<'py>> {
+        let zeta = vector(zeta, "zeta", 3)?;
+        let zeta = zeta.as_slice();
+        self.with_kinematics(py, q, scene, distances)?;
+        let nq = self.model.nq();
+        let (_, ws) = self.built()?;
+        let (mut class, mut distance, mut gradient) = (Vec::new(), Vec::new(), Vec::new());
+        let mut min = f64::INFINITY;
+        for (k, (p, r)) in ws.pairs().iter().zip(ws.results()).enumerate() {
+            min = min.min(r.distance);
+            let c = match p.kind {
+                PairKind::Obstacle { group: Group::Obstacle, .. } => 0,
+                PairKind::Obstacle { group: Group::Human, .. } => 1,
+                PairKind::SelfCollision { .. } => 2,
+            };
+            if r.distance < zeta[c] {
+                class.push(c as i64);
+                distance.push(r.distance);
+                gradient.extend_from_slice(&ws.gradients()[k * nq..(k + 1) * nq]);
+            }
+        }
+        let m = class.len();
+        Ok((PyArray1::from_vec(py, class), PyArray1::from_vec(py, distance), to_array2(py, &gradient, m, nq), min))
     }
 
     /// Per-class minima of the signed distance at `q` (exact: no cutoff).

@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::arrays::{matrix, to_array1, to_array2, vector};
-use crate::collision::{RobotCollision, RobotParts};
+use crate::collision::{NearPairs, RobotCollision, RobotParts};
 use crate::scene::Scene;
 use crate::error::{invalid, Result};
 
@@ -252,6 +252,23 @@ impl Robot {
     #[pyo3(signature = (q, scene=None))]
     fn distances<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, scene: Option<PyRef<'py, Scene>>) -> Result<Bound<'py, PyDict>> {
         self.parts().distances(py, q, scene.as_deref().map(|s| &s.inner))
+    }
+
+    /// The pairs closer than their class's influence margin, for the navigation field:
+    /// `(cls, distance, gradient, min_distance)` with `cls` (m,) the class codes (0
+    /// obstacles, 1 humans, 2 self), `distance` (m,) the signed distances (each below
+    /// `zeta[cls]`), `gradient` (m, nq) their joint-space gradients (as in
+    /// `distances`), and `min_distance` the smallest signed distance over every pair
+    /// (`inf` if none). `zeta` (3,): the influence margins of the three classes, m.
+    #[pyo3(signature = (q, scene, zeta))]
+    fn near_pairs<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        scene: Option<PyRef<'py, Scene>>,
+        zeta: &Bound<'py, PyAny>,
+    ) -> Result<NearPairs<'py>> {
+        self.parts().near_pairs(py, q, scene.as_deref().map(|s| &s.inner), zeta)
     }
 
     /// The smallest signed distance over the robot–obstacle pairs (walls included);
