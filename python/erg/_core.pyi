@@ -143,22 +143,10 @@ class Dsm:
     """The dynamic safety margin (``erg.DynamicSafetyMargin`` wraps it)."""
 
     def __init__(self, robot: Robot, scene: Scene | None, settings: Mapping[str, Any]) -> None: ...
-    def evaluate(self, q: _ArrayLike, dq: _ArrayLike, q_v: _ArrayLike, record: bool = False) -> DsmReport:
+    def evaluate(self, q: _ArrayLike, dq: _ArrayLike, q_v: _ArrayLike, record: bool = False) -> dict[str, Any]:
         """Δ and its details; releases the GIL."""
     def trajectory(self) -> tuple[_Array, _Array, _Array, _Array]:
         """The last recorded prediction: t (N+1,), q, dq, tau (N+1, nq)."""
     @property
     def lever(self) -> _Array:
         """(nq,) lever arms r_j bounding robot-point speeds, m/rad."""
-
-class DsmReport:
-    """One ``Dsm.evaluate``: Δ and the compute time, the details built on demand."""
-
-    @property
-    def delta(self) -> float: ...
-    @property
-    def compute_time(self) -> float:
-        """Wall time of the evaluation in the core, s."""
-    def as_dict(self) -> dict[str, Any]:
-        """delta, classes, samples, limiting_class, limiting_sample, limiting_pair,
-        energy_max, energy_terminal, horizon_samples, compute_time."""

@@ -33,10 +33,7 @@ class DynamicSafetyMargin:
             name), ``samples`` (the first sample attaining each class's minimum),
             ``limiting_class``, ``limiting_sample``, ``limiting_pair`` (a dict naming
             the robot shape and obstacle or other shape, for distance classes),
-            ``energy_max``, ``energy_terminal``, ``compute_time`` (s). Built when first
-            read after an evaluation (the real-time path never builds it).
-        report: the last evaluation's ``erg._core.DsmReport`` (``delta``,
-            ``compute_time``, ``as_dict()``: the ``info`` dict), or None before any.
+            ``energy_max``, ``energy_terminal``, ``compute_time`` (s).
     """
 
     def __init__(self, robot: _core.Robot, scene: Any = None, config: Config | None = None):
@@ -45,27 +42,16 @@ class DynamicSafetyMargin:
         self.robot = robot
         self.scene = scene
         self._core = _core.Dsm(robot, scene, self.config.to_dict())
-        self.report: _core.DsmReport | None = None
-        self._info: dict[str, Any] | None = {}
-
-    @property
-    def info(self) -> dict[str, Any]:
-        if self._info is None:
-            self._info = self.report.as_dict()
-        return self._info
-
-    def _evaluate(self, q, dq, q_v, record: bool) -> float:
-        self.report = self._core.evaluate(q, dq, q_v, record)
-        self._info = None
-        return self.report.delta
+        self.info: dict[str, Any] = {}
 
     def evaluate(self, q, dq, q_v) -> float:
         """Δ (rad/s per unit of navigation field) from the measured ``q``, ``dq`` (nq,)
         with ``q_v`` (nq,) held; details in :attr:`info`. Releases the GIL."""
-        return self._evaluate(q, dq, q_v, False)
+        self.info = self._core.evaluate(q, dq, q_v, False)
+        return self.info["delta"]
 
     def predict(self, q, dq, q_v) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The prediction itself: ``t`` (N+1,), ``q``, ``dq``, ``tau`` (N+1, nq); also
         evaluates, so :attr:`info` describes this prediction."""
-        self._evaluate(q, dq, q_v, True)
+        self.info = self._core.evaluate(q, dq, q_v, True)
         return self._core.trajectory()

@@ -90,10 +90,10 @@ class Governor:
             self._info = self._step_info(*self._last)
         return self._info
 
-    def _step_info(self, nf, delta, report, q_v, q_r, last_ik, elapsed: float) -> dict[str, Any]:
-        """The :attr:`info` of a step from what it left: the field value, Δ and the DSM
-        report, the new q_v, the target, the last IK result and the step's wall time."""
-        dsm_info = report.as_dict()
+    @staticmethod
+    def _step_info(nf, delta, dsm_info, q_v, q_r, last_ik, elapsed: float) -> dict[str, Any]:
+        """The :attr:`info` of a step from what it left: the field value, Δ and the DSM's
+        info, the new q_v, the target, the last IK result and the step's wall time."""
         info = {
             "delta": delta,
             "rho": nf.rho,
@@ -111,8 +111,8 @@ class Governor:
             "min_distance": nf.min_distance,
             "at_target": bool((q_v == q_r).all()),  # same shapes: no array_equal checks
             "compute_time": elapsed,
-            "dsm_time": report.compute_time,
-            "dsm_share": report.compute_time / elapsed,
+            "dsm_time": dsm_info["compute_time"],
+            "dsm_share": dsm_info["compute_time"] / elapsed,
         }
         if last_ik is not None:
             info["ik"] = last_ik
@@ -222,7 +222,7 @@ class Governor:
 
         # The info dict is built from these when read (q_v and q_r are never changed in
         # place, only replaced).
-        self._last = (nf, delta, self.dsm.report, q_v, q_r, self.last_ik, time.perf_counter() - start)
+        self._last = (nf, delta, self.dsm.info, q_v, q_r, self.last_ik, time.perf_counter() - start)
         self._info = None
         return q_v.copy()
 

@@ -3,11 +3,13 @@
 use std::sync::Arc;
 
 use erg_core::dsm::{ClassGains, Dsm as CoreDsm, DsmReport, DsmSettings, EnergyMax, Mode, CLASSES};
-use erg_core::geometry::{Pair, PairKind, RobotGeometry};
+use erg_core::geometry::{PairKind, RobotGeometry};
 use erg_core::Model;
 use numpy::{PyArray1, PyArray2};
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::{PyAny, PyDict};
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyAny, PyDict, PyString};
 
 use crate::arrays::{to_array1, to_array2, vector};
 use crate::error::{invalid, Result};
@@ -68,8 +70,7 @@ fn core_settings(s: &Bound<'_, PyDict>, nq: usize) -> Result<DsmSettings> {
 #[pyclass(module = "erg._core", name = "Dsm")]
 pub struct Dsm {
     model: Arc<Model>,
-    /// Shared with the reports, which name their limiting pair's shapes.
-    geometry: Option<Arc<RobotGeometry>>,
+    geometry: Option<RobotGeometry>,
     scene: Option<Py<Scene>>,
     dsm: CoreDsm,
     /// Copies of the inputs, so the GIL can be released while the core reads them.
@@ -85,16 +86,16 @@ impl Dsm {
         // Without obstacles, a robot whose collisions are meshes still gets a margin
         // (without self-collision); with obstacles, the geometry must be there.
         let geometry = match RobotGeometry::new(&model, robot.srdf.as_deref()) {
-            Ok(g) => Some(Arc::new(g)),
+            Ok(g) => Some(g),
             Err(_) if scene.is_none() => None,
             Err(e) => return Err(e.into()),
         };
-        let dsm = CoreDsm::new(&model, geometry.as_deref(), core_settings(settings, model.nq())?)?;
+        let dsm = CoreDsm::new(&model, geometry.as_ref(), core_settings(settings, model.nq())?)?;
         Ok(Dsm { state: vec![0.0; 3 * model.nq()], model, geometry, scene, dsm })
     }
 
-    /// Evaluates Δ; returns its report (Δ and the compute time, the details on demand).
-    /// `record` keeps the prediction for `trajectory()`. Releases the GIL.
+    /// Evaluates Δ; returns the details as a dict. `record` keeps the prediction for
+    /// `trajectory()`. Releases the GIL.
     #[pyo3(signature = (q, dq, q_v, record=false))]
     fn evaluate<'py>(
         &mut self,
@@ -103,20 +104,18 @@ impl Dsm {
         dq: &Bound<'py, PyAny>,
         q_v: &Bound<'py, PyAny>,
         record: bool,
-    ) -> Result<Report> {
+    ) -> Result<Bound<'py, PyDict>> {
         let n = self.model.nq();
         self.state[..n].copy_from_slice(vector(q, "q", n)?.as_slice());
         self.state[n..2 * n].copy_from_slice(vector(dq, "dq", n)?.as_slice());
         self.state[2 * n..].copy_from_slice(vector(q_v, "q_v", n)?.as_slice());
         let scene = self.scene.as_ref().map(|s| s.borrow(py));
         let scene_ref = scene.as_deref().map(|s| &s.inner);
-        let (model, geometry, dsm, state) = (&*self.model, self.geometry.as_deref(), &mut self.dsm, &self.state);
+        let (model, geometry, dsm, state) = (&*self.model, self.geometry.as_ref(), &mut self.dsm, &self.state);
         let start = std::time::Instant::now();
         let report = py.detach(|| dsm.evaluate(model, geometry, scene_ref, &state[..n], &state[n..2 * n], &state[2 * n..], record))?;
         let elapsed = start.elapsed().as_secs_f64();
-        // The limiting pair as it is now: the workspace's layout may change by the next report.
-        let pair = report.limiting_pair().zip(self.dsm.distance_workspace()).and_then(|(k, ws)| ws.pairs().get(k).copied());
-        Ok(Report { report, elapsed, pair, geometry: self.geometry.clone() })
+        self.report_dict(py, &report, elapsed)
     }
 
     /// The last recorded prediction: `t` (N+1,), `q`, `dq`, `tau` (N+1, nq).
@@ -137,63 +136,38 @@ impl Dsm {
     }
 }
 
-/// One evaluation of a `Dsm`: Δ and the compute time as attributes, every detail in
-/// `as_dict()` (built only when asked for, off the real-time path).
-#[pyclass(module = "erg._core", name = "DsmReport", frozen)]
-pub struct Report {
-    report: DsmReport,
-    elapsed: f64,
-    pair: Option<Pair>,
-    geometry: Option<Arc<RobotGeometry>>,
-}
+/// The class names as Python strings, made once (the report is built every tick).
+static CLASS_NAMES: PyOnceLock<[Py<PyString>; 9]> = PyOnceLock::new();
 
-#[pymethods]
-impl Report {
-    /// Δ, rad/s per unit of navigation field.
-    #[getter]
-    fn delta(&self) -> f64 {
-        self.report.delta
-    }
-
-    /// Wall time of the evaluation in the core, s.
-    #[getter]
-    fn compute_time(&self) -> f64 {
-        self.elapsed
-    }
-
-    /// The details as a dict: delta, classes and samples (per class name), limiting_class,
-    /// limiting_sample, limiting_pair, energy_max, energy_terminal, horizon_samples,
-    /// compute_time.
-    fn as_dict<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
-        let r = &self.report;
+impl Dsm {
+    fn report_dict<'py>(&self, py: Python<'py>, r: &DsmReport, elapsed: f64) -> Result<Bound<'py, PyDict>> {
+        let names = CLASS_NAMES.get_or_init(py, || CLASSES.map(|c| PyString::intern(py, c.name()).unbind()));
         let d = PyDict::new(py);
-        d.set_item("delta", r.delta)?;
+        d.set_item(intern!(py, "delta"), r.delta)?;
         let classes = PyDict::new(py);
         let samples = PyDict::new(py);
         for c in CLASSES {
-            classes.set_item(c.name(), r.class_delta[c.index()])?;
-            samples.set_item(c.name(), r.class_sample[c.index()])?;
+            classes.set_item(names[c.index()].bind(py), r.class_delta[c.index()])?;
+            samples.set_item(names[c.index()].bind(py), r.class_sample[c.index()])?;
         }
-        d.set_item("classes", classes)?;
-        d.set_item("samples", samples)?;
-        d.set_item("limiting_class", r.limiting.name())?;
-        d.set_item("limiting_sample", r.limiting_sample())?;
-        d.set_item("limiting_pair", self.pair_dict(py)?)?;
-        d.set_item("energy_max", r.energy_max)?;
-        d.set_item("energy_terminal", r.energy_terminal)?;
-        d.set_item("horizon_samples", r.samples)?;
-        d.set_item("compute_time", self.elapsed)?;
+        d.set_item(intern!(py, "classes"), classes)?;
+        d.set_item(intern!(py, "samples"), samples)?;
+        d.set_item(intern!(py, "limiting_class"), names[r.limiting.index()].bind(py))?;
+        d.set_item(intern!(py, "limiting_sample"), r.limiting_sample())?;
+        d.set_item(intern!(py, "limiting_pair"), self.pair_dict(py, r.limiting_pair())?)?;
+        d.set_item(intern!(py, "energy_max"), r.energy_max)?;
+        d.set_item(intern!(py, "energy_terminal"), r.energy_terminal)?;
+        d.set_item(intern!(py, "horizon_samples"), r.samples)?;
+        d.set_item(intern!(py, "compute_time"), elapsed)?;
         Ok(d)
     }
-}
 
-impl Report {
-    /// The limiting distance pair named for people: robot shape and link, obstacle id or
-    /// other shape.
-    fn pair_dict<'py>(&self, py: Python<'py>) -> Result<Option<Bound<'py, PyDict>>> {
-        let (Some(p), Some(g)) = (self.pair, self.geometry.as_deref()) else {
+    /// A distance pair named for people: robot shape and link, obstacle id or other shape.
+    fn pair_dict<'py>(&self, py: Python<'py>, pair: Option<usize>) -> Result<Option<Bound<'py, PyDict>>> {
+        let (Some(k), Some(g), Some(ws)) = (pair, self.geometry.as_ref(), self.dsm.distance_workspace()) else {
             return Ok(None);
         };
+        let p = ws.pairs()[k];
         let d = PyDict::new(py);
         let shape = &g.shapes[p.shape];
         d.set_item("shape", &shape.name)?;

@@ -17,7 +17,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<robot::Robot>()?;
     m.add_class::<scene::Scene>()?;
     m.add_class::<dsm::Dsm>()?;
-    m.add_class::<dsm::Report>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
