@@ -17,7 +17,7 @@ import numpy as np
 import erg
 from erg import benchmark, scenes
 
-from _timing import machine, stats_us
+from _timing import machine, stats_us, time_call
 
 WARMUP = 200
 
@@ -48,13 +48,12 @@ def main() -> None:
         if i >= WARMUP:
             step_times.append(elapsed * 1e-9)
             dsm_times.append(gov.info["dsm_time"])
-    # The Rust distance call alone, the floor of "the rest" (timed in its own loop, so with
-    # warmer caches than inside the step).
-    distance_times = []
-    for _ in range(args.repeats):
-        t0 = clock()
-        robot.distances(q_v, scene)
-        distance_times.append((clock() - t0) * 1e-9)
+    # The parts of "the rest", each timed in its own loop (so with warmer caches than
+    # inside the step): the navigation field, and its one Rust call, whose floor is the
+    # core's distance evaluation of every pair.
+    field = gov.field
+    field_times = time_call(lambda: field.evaluate(q_v, target), args.repeats)
+    near_times = time_call(lambda: robot.near_pairs(q_v, scene, field._zeta), args.repeats)
     samples, dsm = np.array(step_times), np.array(dsm_times)
     med, p99 = stats_us(samples)
     dsm_med, dsm_p99 = stats_us(dsm)
@@ -62,10 +61,14 @@ def main() -> None:
     print(f"Governor.step, benchmark scene, {args.mode} DSM, Δ = {gov.info['delta']:.3f} "
           f"({gov.info['limiting_class']}), {args.repeats} calls")
     print(f"  step     median {med:8.1f} µs   p99 {p99:8.1f} µs   (goal 300 / 600)")
-    print(f"  DSM      median {dsm_med:8.1f} µs   p99 {dsm_p99:8.1f} µs   share {dsm_med / med:.0%} of the median")
-    print(f"  the rest median {med - dsm_med:8.1f} µs   (navigation field, distances, numpy)")
-    print(f"    of which robot.distances median {stats_us(np.array(distance_times))[0]:8.1f} µs (alone)")
-
+    print(f"  DSM      median {dsm_med:8.1f} µs   p99 {dsm_p99:8.1f} µs   share {dsm_med / med:.0%} of the median"
+          "   (the core's evaluate, timed in Rust)")
+    rest_med, rest_p99 = stats_us(samples - dsm)
+    print(f"  the rest median {rest_med:8.1f} µs   p99 {rest_p99:8.1f} µs   (step − DSM per call: "
+          "navigation field, checks, numpy, the DSM's binding)")
+    print(f"    navigation field alone    median {stats_us(field_times)[0]:8.1f} µs "
+          f"({field.evaluate(q_v, target).active_pairs} pairs within their margin)")
+    print(f"    of which robot.near_pairs median {stats_us(near_times)[0]:8.1f} µs")
 
 if __name__ == "__main__":
     main()

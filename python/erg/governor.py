@@ -214,11 +214,13 @@ class Governor:
 
         s = dt * delta
         e = q_r - q_v
-        dist = math.sqrt(e @ e)
         # ρ_att = e / max(‖e‖, η): the attraction moves q_v by s / max(‖e‖, η) of the way
-        # to q_r; at most all of it.
-        reach = min(s / max(dist, self.field.eta), 1.0)
-        self._q_v = q_v = q_v + reach * e + s * (nf.rho - nf.attraction)
+        # to q_r; at most all of it, and then q_v lands on q_r (moved by the other parts).
+        if s < max(math.sqrt(e @ e), self.field.eta):
+            q_v = q_v + s * nf.rho
+        else:
+            q_v = q_r + s * (nf.rho - nf.attraction)
+        self._q_v = q_v
 
         # The info dict is built from these when read (q_v and q_r are never changed in
         # place, only replaced).

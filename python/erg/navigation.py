@@ -54,6 +54,8 @@ _GRADIENT_FLOOR = 1e-12
 # Rank tolerance of the active-constraint projector, relative to the largest singular value:
 # directions below it are left in, so |ĝ_j · ρ_circ| <= 1e-9 ‖ρ_circ‖ for every active pair j.
 _RANK_TOL = 1e-9
+# λ_min / λ_max of NᵀN above which N has full rank beyond doubt (see circulation()).
+_FULL_RANK_CERTIFICATE = 1e-10
 # Below this fraction of the attraction, the tangential part is no longer normalized but
 # fades linearly to 0: full-strength circulation at a near-saddle (it is what escapes it),
 # yet continuous, so q_v does not chatter where the tangential part vanishes (at an
@@ -92,8 +94,11 @@ def joint_range_repulsion(q_v, q_min, q_max, zeta_q: float, delta_q: float) -> n
     Returns:
         (nq,) repulsion: > 0 near ``q_min``, < 0 near ``q_max``, 0 elsewhere.
     """
+    low, high = q_v - q_min, q_max - q_v
+    if low.min() >= zeta_q and high.min() >= zeta_q:  # no joint near a limit: the usual case
+        return np.zeros(q_v.shape)
     scale = 1.0 / (zeta_q - delta_q)
-    return scale * (np.maximum(zeta_q - (q_v - q_min), 0.0) - np.maximum(zeta_q - (q_max - q_v), 0.0))
+    return scale * (np.maximum(zeta_q - low, 0.0) - np.maximum(zeta_q - high, 0.0))
 
 
 def distance_repulsion(gradient: np.ndarray, distance: np.ndarray, zeta, delta):
@@ -156,10 +161,13 @@ def circulation(rho_att: np.ndarray, normals: np.ndarray, amplitude: float, gain
     if normals.shape[0] == 0 or scale == 0.0 or att_norm == 0.0:
         return np.zeros(rho_att.shape)
     if normals.shape[0] >= rho_att.size:
-        # With at least nq constraints N is usually of full rank, and its singular values
-        # alone (about half the cost of the full SVD) then show no tangent space is left.
-        sv = np.linalg.svd(normals, compute_uv=False)
-        if sv[-1] > _RANK_TOL * sv[0]:
+        # With at least nq constraints N is usually of full rank: no tangent space is left.
+        # The eigenvalues of NᵀN, N's squared singular values to within ~1e-14 of the
+        # largest, show it at 2/3 of the cost of the singular values themselves (and 2/5
+        # of the SVD's): λ_min > 1e-10 λ_max puts σ_min above ~1e-5 σ_max, far above the
+        # rank tolerance, so the SVD below would find no tangent space either.
+        lam = np.linalg.eigvalsh(normals.T @ normals)
+        if lam[0] > _FULL_RANK_CERTIFICATE * lam[-1]:
             return np.zeros(rho_att.shape)
     _, sv, vt = np.linalg.svd(normals, full_matrices=False)
     row_space = vt[sv > _RANK_TOL * sv[0]]
