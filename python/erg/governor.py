@@ -181,7 +181,7 @@ class Governor:
     def step(self, q, dq, dt: float) -> np.ndarray:
         """One ERG update — THE real-time call, once per control tick.
 
-        Evaluates the navigation field ρ at ``q_v`` (one Rust call: ``robot.distances``)
+        Evaluates the navigation field ρ at ``q_v`` (one Rust call: ``robot.near_pairs``)
         and the dynamic safety margin Δ from the measured state (one Rust call, the GIL
         released), then ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
         capped so that ``q_v`` never passes ``q_r``: where it would, it lands on it.

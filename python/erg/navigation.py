@@ -62,8 +62,7 @@ _FULL_RANK_CERTIFICATE = 1e-10
 # equilibrium on an obstacle's surface).
 _TANGENT_FLOOR = 0.1
 
-# Class codes of the pairs, indices into the per-class (ζ, δ) tables.
-OBSTACLES, HUMANS, SELF = 0, 1, 2
+# The pair classes, in the order of their codes in ``robot.near_pairs`` (0, 1, 2).
 CLASS_NAMES = ("obstacles", "humans", "self_collision")
 
 
