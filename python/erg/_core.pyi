@@ -81,6 +81,13 @@ class Robot:
         """Every robot–obstacle and self pair: ``kind``, ``shape``, ``link``, ``other``,
         ``distance`` (P,), ``point_robot``, ``point_other``, ``normal`` (P, 3),
         ``gradient`` (P, nq)."""
+    def near_pairs(
+        self, q: _ArrayLike, scene: Scene | None, zeta: _ArrayLike
+    ) -> tuple[npt.NDArray[np.int64], _Array, _Array, float]:
+        """The pairs closer than their class's influence margin ``zeta`` (3,: obstacles,
+        humans, self), for the navigation field: ``(cls, distance, gradient,
+        min_distance)``, class codes (m,) (0 obstacles, 1 humans, 2 self), signed
+        distances (m,), gradients (m, nq), and the smallest distance over all pairs."""
     def min_distance(self, q: _ArrayLike, scene: Scene) -> float: ...
     def min_self_distance(self, q: _ArrayLike) -> float: ...
     @property

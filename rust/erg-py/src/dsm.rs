@@ -6,8 +6,10 @@ use erg_core::dsm::{ClassGains, Dsm as CoreDsm, DsmReport, DsmSettings, EnergyMa
 use erg_core::geometry::{PairKind, RobotGeometry};
 use erg_core::Model;
 use numpy::{PyArray1, PyArray2};
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::{PyAny, PyDict};
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyAny, PyDict, PyString};
 
 use crate::arrays::{to_array1, to_array2, vector};
 use crate::error::{invalid, Result};
@@ -134,25 +136,29 @@ impl Dsm {
     }
 }
 
+/// The class names as Python strings, made once (the report is built every tick).
+static CLASS_NAMES: PyOnceLock<[Py<PyString>; 9]> = PyOnceLock::new();
+
 impl Dsm {
     fn report_dict<'py>(&self, py: Python<'py>, r: &DsmReport, elapsed: f64) -> Result<Bound<'py, PyDict>> {
+        let names = CLASS_NAMES.get_or_init(py, || CLASSES.map(|c| PyString::intern(py, c.name()).unbind()));
         let d = PyDict::new(py);
-        d.set_item("delta", r.delta)?;
+        d.set_item(intern!(py, "delta"), r.delta)?;
         let classes = PyDict::new(py);
         let samples = PyDict::new(py);
         for c in CLASSES {
-            classes.set_item(c.name(), r.class_delta[c.index()])?;
-            samples.set_item(c.name(), r.class_sample[c.index()])?;
+            classes.set_item(names[c.index()].bind(py), r.class_delta[c.index()])?;
+            samples.set_item(names[c.index()].bind(py), r.class_sample[c.index()])?;
         }
-        d.set_item("classes", classes)?;
-        d.set_item("samples", samples)?;
-        d.set_item("limiting_class", r.limiting.name())?;
-        d.set_item("limiting_sample", r.limiting_sample())?;
-        d.set_item("limiting_pair", self.pair_dict(py, r.limiting_pair())?)?;
-        d.set_item("energy_max", r.energy_max)?;
-        d.set_item("energy_terminal", r.energy_terminal)?;
-        d.set_item("horizon_samples", r.samples)?;
-        d.set_item("compute_time", elapsed)?;
+        d.set_item(intern!(py, "classes"), classes)?;
+        d.set_item(intern!(py, "samples"), samples)?;
+        d.set_item(intern!(py, "limiting_class"), names[r.limiting.index()].bind(py))?;
+        d.set_item(intern!(py, "limiting_sample"), r.limiting_sample())?;
+        d.set_item(intern!(py, "limiting_pair"), self.pair_dict(py, r.limiting_pair())?)?;
+        d.set_item(intern!(py, "energy_max"), r.energy_max)?;
+        d.set_item(intern!(py, "energy_terminal"), r.energy_terminal)?;
+        d.set_item(intern!(py, "horizon_samples"), r.samples)?;
+        d.set_item(intern!(py, "compute_time"), elapsed)?;
         Ok(d)
     }
 
