@@ -8,6 +8,8 @@ import pytest
 
 import erg
 from erg import benchmark
+import pinocchio as pin
+from pin_models import ARMS, twin
 from reference_dsm import ReferenceDSM
 
 N_CASES = 100
@@ -100,6 +102,35 @@ def test_prediction_equals_pinocchio_rollout(robot, reference):
         np.testing.assert_allclose(t, T, rtol=0, atol=1e-15)
         for a, b in ((Q, Qr), (DQ, DQr), (TAU, TAUr)):
             assert np.max(np.abs(a - b)) <= RTOL * max(np.max(np.abs(b)), 1.0)
+
+
+@pytest.mark.parametrize("arm", [a[0] for a in ARMS])
+def test_prediction_equals_pinocchio_rollout_on_every_arm(arm):
+    """The rollout's own (structure-of-arrays) dynamics against Pinocchio's ABA, on
+    arms with continuous joints and other joint axes than the Panda's."""
+    tw = twin(arm)
+    robot, n = tw.robot, tw.robot.nq
+    rng = np.random.default_rng(11)
+    lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
+    hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
+    q0 = rng.uniform(lo + 0.1, hi - 0.1)
+    # Gains from each joint's own inertia: 1 ms symplectic Euler stays stable on wrists.
+    m_diag = np.diag(robot.mass_matrix(q0))
+    cfg = erg.Config().updated({"gains": {"kp": 100.0 * m_diag, "kd": 20.0 * m_diag}, "terminal": {"energy_max": 1.0}})
+    dsm = erg.DynamicSafetyMargin(robot, None, cfg)
+    dq0, q_v = rng.uniform(-1.0, 1.0, n), q0 + rng.uniform(-0.4, 0.4, n)
+    t, Q, DQ, TAU = dsm.predict(q0, dq0, q_v)
+    kp, kd, dt = cfg.gains.kp, cfg.gains.kd, cfg.prediction.dt
+    q, dq = q0.copy(), dq0.copy()
+    for k in range(len(t)):
+        qp = tw.q_pin(q)
+        tau = kp * (q_v - q) - kd * dq + tw.v_erg(pin.computeGeneralizedGravity(tw.model, tw.data, qp))
+        for a, b in ((Q[k], q), (DQ[k], dq), (TAU[k], tau)):
+            assert np.max(np.abs(a - b)) <= RTOL * max(np.max(np.abs(b)), 1.0), (arm, k)
+        ddq = tw.v_erg(pin.aba(tw.model, tw.data, qp, tw.v_pin(dq), tw.v_pin(tau)))
+        dq = dq + dt * ddq
+        q = q + dt * dq
+    assert np.max(np.abs(Q[-1] - q0)) > 0.05  # it moved
 
 
 def test_fast_never_above_exact(robot):
