@@ -81,7 +81,7 @@ def test_defaults_panda():
     np.testing.assert_array_equal(c.gains.kd, PANDA_KD)
     assert c.prediction.horizon == 0.5
     assert c.prediction.dt == 1e-3
-    assert c.prediction.mode == "exact"
+    assert c.prediction.mode == "fast"
     assert isinstance(c.prediction.distance_stride, int)
     assert c.prediction.distance_stride >= 1
     assert c.horizon_steps == 500

@@ -280,8 +280,10 @@ def test_inadmissible_targets_settle_admissible_near_them():
     q_r = Q_START.copy()
     q_r[0] += 1.5
     normal = np.array((np.cos(1.5), np.sin(1.5), 0.0))  # horizontal, through the target's EE
+    # 10 s: the default fast DSM, conservative between its distance checks, creeps the
+    # last centimetres to the wall more slowly than the exact one (settled by ~7 s).
     for obstacles in ([_sphere(_ee(q_r), 0.08)], [_wall(normal, float(normal @ _ee(q_r)) - 0.05)]):
-        [run] = run_all([{"q_r": q_r, "duration": 7.0}], scene_factory=_scene_of(obstacles), obstacles=obstacles)
+        [run] = run_all([{"q_r": q_r, "duration": 10.0}], scene_factory=_scene_of(obstacles), obstacles=obstacles)
         assert run.drift < SETTLED and not run.reached, obstacles[0]["kind"]
         assert run.min_obstacle >= 0.0 and run.min_self >= 0.0
         assert_within_limits(run)

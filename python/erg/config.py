@@ -379,8 +379,12 @@ class PredictionConfig(_Table):
     # 1 ms: the rate of the control loop; symplectic Euler is stable with a
     # wide margin at that step for the default gains (ω_n·dt ≪ 1).
     dt: float = 1e-3
-    # The definition itself by default; "fast" is an opt-in.
-    mode: str = "exact"
+    # "fast" by default: provably never above the exact margin (tested on random
+    # states), ~1.6x cheaper on the benchmark scene, which is what lets the whole
+    # governor step fit a 1 kHz tick. On random states of the benchmark scene its Δ is
+    # the exact one's median x0.99 (p10 x0.64): the arm is at most a little slower near
+    # obstacles. "exact" computes the definition itself (analysis, references).
+    mode: str = "fast"
     # 10 samples = 10 ms between distance checks in fast mode: ~10x fewer
     # distance queries, while the conservative motion bound added in between
     # stays at the centimetre scale at the arm's speeds.
