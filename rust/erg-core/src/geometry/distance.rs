@@ -3,10 +3,10 @@
 use nalgebra::Vector3;
 
 use super::contact::{rounded_halfspace, ConvexSolver, PairContact};
+use super::gradient::{pair_gradient, point_gradient, wrench};
 use super::primitive::{BoundingSphere, Rounded};
 use super::robot::{place_shapes, RobotGeometry};
 use super::scene::{Group, ObstacleId, Scene, Solid};
-use crate::algorithms::point_gradient;
 use crate::error::{ErgError, Result};
 use crate::model::{Data, Model};
 
@@ -313,10 +313,12 @@ pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &S
         let pair = ws.pairs[k];
         let c = ws.contact(scene, &pair);
         let row = &mut ws.gradients[k * nq..(k + 1) * nq];
-        row.fill(0.0);
-        point_gradient(model, data, geometry.shapes[pair.shape].body, &c.point_a, &c.normal, 1.0, row);
-        if let PairKind::SelfCollision { other } = pair.kind {
-            point_gradient(model, data, geometry.shapes[other].body, &c.point_b, &c.normal, -1.0, row);
+        let a = (geometry.shapes[pair.shape].body, &wrench(&c.point_a, &c.normal));
+        match pair.kind {
+            PairKind::Obstacle { .. } => point_gradient(model, data, a.0, a.1, row),
+            PairKind::SelfCollision { other } => {
+                pair_gradient(model, data, a, (geometry.shapes[other].body, &wrench(&c.point_b, &c.normal)), row)
+            }
         }
         ws.results[k] = c.into();
     }

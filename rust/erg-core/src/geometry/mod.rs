@@ -17,6 +17,7 @@
 mod body;
 mod contact;
 mod distance;
+mod gradient;
 mod primitive;
 mod robot;
 mod scene;
