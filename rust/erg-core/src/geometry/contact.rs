@@ -3,11 +3,12 @@
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use parry3d_f64::query::epa::EPA;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
-use parry3d_f64::query::{PointProjection, PointQuery};
+use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Cuboid, Cylinder, Segment};
 
+use super::cylinder::CylinderAxis;
 use super::primitive::{Core, HalfSpace, Rounded};
-use super::segment::closest_points_segment_segment;
+use super::segment::segment_parameters;
 
 /// Relative orientations of the EPA warm-up in [`ConvexSolver::new`].
 const WARM_UP_ORIENTATIONS: usize = 24;
@@ -100,18 +101,7 @@ impl ConvexSolver {
     pub fn rounded(&mut self, a: &Rounded, b: &Rounded) -> PairContact {
         let (ra, rb) = (a.radius, b.radius);
         let separated = match (&a.core, &b.core) {
-            (Core::Segment(sa), Core::Segment(sb)) => {
-                let (ca, cb) = closest_points_segment_segment(&sa.a.coords, &sa.b.coords, &sb.a.coords, &sb.b.coords);
-                let d = ca - cb;
-                let dist = d.norm();
-                let normal = if dist > 1e-12 {
-                    d / dist
-                } else {
-                    // The cores touch: any direction separates; prefer one normal to both.
-                    fallback_normal(&(sa.b - sa.a), &(sb.b - sb.a))
-                };
-                return PairContact::from_cores(ca, cb, dist, normal, ra, rb);
-            }
+            (Core::Segment(sa), Core::Segment(sb)) => return capsule_capsule(sa, ra, sb, rb),
             (Core::Segment(sa), cb) => segment_core(sa, cb).map(|(pa, pb, d)| PairContact::from_cores(pa, pb, d, (pa - pb) / d, ra, rb)),
             (ca, Core::Segment(sb)) => segment_core(sb, ca).map(|(pb, pa, d)| PairContact::from_cores(pa, pb, d, (pa - pb) / d, ra, rb)),
             _ => None,
@@ -119,6 +109,9 @@ impl ConvexSolver {
         separated.unwrap_or_else(|| self.gjk(a, b))
     }
 
+    /// Out of line: GJK and EPA are large, and inlined they would crowd the
+    /// closed-form paths of [`rounded`](ConvexSolver::rounded) with their registers.
+    #[inline(never)]
     fn gjk(&mut self, a: &Rounded, b: &Rounded) -> PairContact {
         let (pos1, g1) = a.core.support_map();
         let (pos2, g2) = b.core.support_map();
@@ -160,6 +153,27 @@ pub fn rounded_halfspace(a: &Rounded, b: &HalfSpace) -> PairContact {
     PairContact { distance, point_a: pa, point_b: pa + b.normal * distance, normal: -b.normal }
 }
 
+/// Signed distance between two capsules (or spheres): the closest points of the core
+/// segments, then the radii.
+///
+/// # Performance
+/// Closed form: the segment parameters, one square root and one division.
+#[inline(always)]
+fn capsule_capsule(sa: &Segment, ra: f64, sb: &Segment, rb: f64) -> PairContact {
+    let (da, db) = (sa.b - sa.a, sb.b - sb.a);
+    let (s, t) = segment_parameters(&sa.a.coords, &da, &sb.a.coords, &db);
+    let (ca, cb) = (sa.a.coords + da * s, sb.a.coords + db * t);
+    let d = ca - cb;
+    let dist2 = d.norm_squared();
+    if dist2 > 1e-24 {
+        let dist = dist2.sqrt();
+        PairContact::from_cores(ca, cb, dist, d * (1.0 / dist), ra, rb)
+    } else {
+        // The cores touch: any direction separates; prefer one normal to both.
+        PairContact::from_cores(ca, cb, dist2.sqrt(), fallback_normal(&da, &db), ra, rb)
+    }
+}
+
 /// A unit vector normal to `u` and `v` if they span a plane, else normal to whichever
 /// is not zero, else x.
 fn fallback_normal(u: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
@@ -182,38 +196,41 @@ const CORE_CONTACT: f64 = 1e-9;
 
 /// Closest points of a segment and a box or cylinder core, if they are apart.
 ///
-/// Works in the core's frame. The start is the segment point closest to the
+/// The start of [`minimise_along_segment`] is the segment point closest to the
 /// cylinder's axis (exact whenever the contact is on the curved side) or to the box
-/// centre; see [`minimise_along_segment`].
+/// centre. Cylinders are solved in world coordinates ([`CylinderAxis`]), boxes in
+/// their frame.
 ///
 /// # Returns
 /// `(point on segment, point on core, distance)` in world coordinates, or `None` if
-/// the segment meets (or comes within [`CORE_CONTACT`] of) the core.
+/// the segment meets (or comes within [`CORE_CONTACT`] of) the core, or the core is a
+/// segment (closed-form elsewhere).
+#[inline(never)] // iterative and rare next to capsule pairs: kept out of the callers' hot loops
 fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
-    let (iso, a, b) = match core {
-        Core::Box(iso, _) | Core::Cylinder(iso, _) => {
-            (iso, iso.inverse_transform_point(&seg.a).coords, iso.inverse_transform_point(&seg.b).coords)
+    match core {
+        Core::Cylinder(iso, c) => {
+            let cylinder = CylinderAxis::new(iso, c);
+            let (a, d) = (seg.a.coords, seg.b - seg.a);
+            let (e0, e1) = cylinder.ends();
+            let start = segment_parameters(&a, &d, &e0, &(e1 - e0)).0;
+            minimise_along_segment(&a, &d, start, |x| cylinder.project(x))
         }
-        Core::Segment(_) => unreachable!("segment pairs are closed-form"),
-    };
-    let d = b - a;
-    let along = |p: Vector3<f64>| if d.norm_squared() > 0.0 { (p - a).dot(&d) / d.norm_squared() } else { 0.0 };
-    let (p, q, dist) = match core {
-        Core::Cylinder(_, c) => {
-            let h = Vector3::new(0.0, c.half_height, 0.0);
-            let start = along(closest_points_segment_segment(&a, &b, &-h, &h).0);
-            minimise_along_segment(&a, &d, start, |x| c.project_local_point(&Point3::from(*x), true))?
+        Core::Box(iso, c) => {
+            let (a, b) = (iso.inverse_transform_point(&seg.a).coords, iso.inverse_transform_point(&seg.b).coords);
+            let d = b - a;
+            let start = if d.norm_squared() > 0.0 { (-a.dot(&d) / d.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
+            let (p, q, dist) = minimise_along_segment(&a, &d, start, |x| {
+                let proj = c.project_local_point(&Point3::from(*x), true);
+                (proj.point.coords, proj.is_inside)
+            })?;
+            Some((iso.transform_point(&Point3::from(p)).coords, iso.transform_point(&Point3::from(q)).coords, dist))
         }
-        Core::Box(_, c) => minimise_along_segment(&a, &d, along(Vector3::zeros()).clamp(0.0, 1.0), |x| {
-            c.project_local_point(&Point3::from(*x), true)
-        })?,
-        Core::Segment(_) => unreachable!("segment pairs are closed-form"),
-    };
-    Some((iso.transform_point(&Point3::from(p)).coords, iso.transform_point(&Point3::from(q)).coords, dist))
+        Core::Segment(_) => None,
+    }
 }
 
 /// Minimises `g(s) = dist(a + s d, C)` over `s ∈ [0, 1]` for a convex `C` given by its
-/// exact point projection `project`.
+/// exact point projection `project` (the closest point, and whether the point is inside).
 ///
 /// `g` is convex and C¹ while the segment stays out of `C`, with
 /// `g'(s) = d·n(s)`: from `start`, the bracket on the sign of `g'` is closed by an end
@@ -222,15 +239,14 @@ fn minimise_along_segment(
     a: &Vector3<f64>,
     d: &Vector3<f64>,
     start: f64,
-    project: impl Fn(&Vector3<f64>) -> PointProjection,
+    project: impl Fn(&Vector3<f64>) -> (Vector3<f64>, bool),
 ) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
     // (slope, point on segment, point on C, distance); None inside C
     let eval = |s: f64| -> Option<(f64, Vector3<f64>, Vector3<f64>, f64)> {
         let p = a + d * s;
-        let proj = project(&p);
-        let q = proj.point.coords;
+        let (q, inside) = project(&p);
         let dist = (p - q).norm();
-        (!proj.is_inside && dist > CORE_CONTACT).then(|| (d.dot(&(p - q)) / dist, p, q, dist))
+        (!inside && dist > CORE_CONTACT).then(|| (d.dot(&(p - q)) / dist, p, q, dist))
     };
     let flat = 1e-12 * d.norm();
     let first = eval(start)?;

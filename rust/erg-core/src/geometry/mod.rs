@@ -16,6 +16,7 @@
 
 mod body;
 mod contact;
+mod cylinder;
 mod distance;
 mod gradient;
 mod primitive;
