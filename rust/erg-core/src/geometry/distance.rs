@@ -3,7 +3,7 @@
 use nalgebra::Vector3;
 
 use super::contact::{rounded_halfspace, ConvexSolver, PairContact};
-use super::gradient::{pair_gradient, point_gradient, wrench};
+use super::gradient::{wrench, JointPaths};
 use super::primitive::{BoundingSphere, Rounded};
 use super::robot::{place_shapes, RobotGeometry};
 use super::scene::{Group, ObstacleId, Scene, Solid};
@@ -115,6 +115,7 @@ pub struct DistanceWorkspace {
     pairs: Vec<Pair>,
     results: Vec<PairDistance>,
     gradients: Vec<f64>,
+    paths: JointPaths,
     solver: ConvexSolver,
 }
 
@@ -133,6 +134,7 @@ impl DistanceWorkspace {
             pairs: Vec::new(),
             results: Vec::new(),
             gradients: Vec::new(),
+            paths: JointPaths::new(model),
             solver: ConvexSolver::new(),
         }
     }
@@ -308,6 +310,7 @@ fn pair_speed(scene: &Scene, pair: &Pair) -> f64 {
 pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &Scene, ws: &mut DistanceWorkspace) -> Result<()> {
     ws.sync(model, geometry, scene)?;
     place_shapes(geometry, &data.body_poses, &mut ws.placed);
+    ws.paths.update(data);
     let nq = ws.nq;
     for k in 0..ws.pairs.len() {
         let pair = ws.pairs[k];
@@ -315,9 +318,9 @@ pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &S
         let row = &mut ws.gradients[k * nq..(k + 1) * nq];
         let a = (geometry.shapes[pair.shape].body, &wrench(&c.point_a, &c.normal));
         match pair.kind {
-            PairKind::Obstacle { .. } => point_gradient(model, data, a.0, a.1, row),
+            PairKind::Obstacle { .. } => ws.paths.point_gradient(a.0, a.1, row),
             PairKind::SelfCollision { other } => {
-                pair_gradient(model, data, a, (geometry.shapes[other].body, &wrench(&c.point_b, &c.normal)), row)
+                ws.paths.pair_gradient(a, (geometry.shapes[other].body, &wrench(&c.point_b, &c.normal)), row)
             }
         }
         ws.results[k] = c.into();
