@@ -113,6 +113,8 @@ pub struct DistanceWorkspace {
     placed_at: Vec<u64>,
     configuration: u64,
     pairs: Vec<Pair>,
+    /// Per pair, the bodies of its robot shapes (the second for self pairs only).
+    pair_bodies: Vec<[Option<usize>; 2]>,
     results: Vec<PairDistance>,
     gradients: Vec<f64>,
     paths: JointPaths,
@@ -132,6 +134,7 @@ impl DistanceWorkspace {
             placed_at: vec![0; n],
             configuration: 0,
             pairs: Vec::new(),
+            pair_bodies: Vec::new(),
             results: Vec::new(),
             gradients: Vec::new(),
             paths: JointPaths::new(model),
@@ -165,6 +168,14 @@ impl DistanceWorkspace {
         let zero = PairDistance { distance: 0.0, point_robot: Vector3::zeros(), point_other: Vector3::zeros(), normal: Vector3::zeros() };
         self.results = vec![zero; pairs.len()];
         self.gradients = vec![0.0; pairs.len() * self.nq];
+        let body = |s: usize| geometry.shapes[s].body;
+        self.pair_bodies = pairs
+            .iter()
+            .map(|p| match p.kind {
+                PairKind::Obstacle { .. } => [body(p.shape), None],
+                PairKind::SelfCollision { other } => [body(p.shape), body(other)],
+            })
+            .collect();
         self.pairs = pairs;
         self.layout = Some(scene.layout_stamp());
         Ok(())
@@ -189,17 +200,6 @@ impl DistanceWorkspace {
     /// evaluation, which places lazily, only the shapes its screen let through are current).
     pub fn placed_shapes(&self) -> &[Rounded] {
         &self.placed
-    }
-
-    fn contact(&mut self, scene: &Scene, pair: &Pair) -> PairContact {
-        let a = &self.placed[pair.shape];
-        match pair.kind {
-            PairKind::Obstacle { index, .. } => match &scene.obstacles()[index].solid {
-                Solid::HalfSpace(h) => rounded_halfspace(a, h),
-                Solid::Rounded(r, _) => self.solver.rounded(a, r),
-            },
-            PairKind::SelfCollision { other } => self.solver.rounded(a, &self.placed[other]),
-        }
     }
 
     /// The layout stamp of the scene last synchronised with, `None` before any.
@@ -281,7 +281,20 @@ impl DistanceWorkspace {
     #[inline]
     pub fn pair_value(&mut self, scene: &Scene, k: usize, t: f64) -> f64 {
         let pair = self.pairs[k];
-        self.contact(scene, &pair).distance - pair_speed(scene, &pair) * t
+        contact(&mut self.solver, &self.placed, scene, &pair).distance - pair_speed(scene, &pair) * t
+    }
+}
+
+/// The contact of `pair` for the robot shapes `placed`.
+#[inline]
+fn contact(solver: &mut ConvexSolver, placed: &[Rounded], scene: &Scene, pair: &Pair) -> PairContact {
+    let a = &placed[pair.shape];
+    match pair.kind {
+        PairKind::Obstacle { index, .. } => match &scene.obstacles()[index].solid {
+            Solid::HalfSpace(h) => rounded_halfspace(a, h),
+            Solid::Rounded(r, _) => solver.rounded(a, r),
+        },
+        PairKind::SelfCollision { other } => solver.rounded(a, &placed[other]),
     }
 }
 
@@ -311,19 +324,16 @@ pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &S
     ws.sync(model, geometry, scene)?;
     place_shapes(geometry, &data.body_poses, &mut ws.placed);
     ws.paths.update(data);
-    let nq = ws.nq;
-    for k in 0..ws.pairs.len() {
-        let pair = ws.pairs[k];
-        let c = ws.contact(scene, &pair);
-        let row = &mut ws.gradients[k * nq..(k + 1) * nq];
-        let a = (geometry.shapes[pair.shape].body, &wrench(&c.point_a, &c.normal));
+    let DistanceWorkspace { nq, pairs, pair_bodies, results, gradients, paths, placed, solver, .. } = ws;
+    let rows = gradients.chunks_exact_mut(*nq);
+    for (((pair, [body_a, body_b]), result), row) in pairs.iter().zip(pair_bodies.iter()).zip(results.iter_mut()).zip(rows) {
+        let c = contact(solver, placed, scene, pair);
+        let wa = wrench(&c.point_a, &c.normal);
         match pair.kind {
-            PairKind::Obstacle { .. } => ws.paths.point_gradient(a.0, a.1, row),
-            PairKind::SelfCollision { other } => {
-                ws.paths.pair_gradient(a, (geometry.shapes[other].body, &wrench(&c.point_b, &c.normal)), row)
-            }
+            PairKind::Obstacle { .. } => paths.point_gradient(*body_a, &wa, row),
+            PairKind::SelfCollision { .. } => paths.pair_gradient((*body_a, &wa), (*body_b, &wrench(&c.point_b, &c.normal)), row),
         }
-        ws.results[k] = c.into();
+        *result = c.into();
     }
     Ok(())
 }
