@@ -102,8 +102,8 @@ impl ConvexSolver {
         let (ra, rb) = (a.radius, b.radius);
         let separated = match (&a.core, &b.core) {
             (Core::Segment(sa), Core::Segment(sb)) => return capsule_capsule(sa, ra, sb, rb),
-            (Core::Segment(sa), cb) => segment_core(sa, cb).map(|(pa, pb, d)| PairContact::from_cores(pa, pb, d, (pa - pb) / d, ra, rb)),
-            (ca, Core::Segment(sb)) => segment_core(sb, ca).map(|(pb, pa, d)| PairContact::from_cores(pa, pb, d, (pa - pb) / d, ra, rb)),
+            (Core::Segment(sa), cb) => segment_core(sa, cb).map(|(pa, pb, d)| PairContact::from_cores(pa, pb, d, (pa - pb) * (1.0 / d), ra, rb)),
+            (ca, Core::Segment(sb)) => segment_core(sb, ca).map(|(pb, pa, d)| PairContact::from_cores(pa, pb, d, (pa - pb) * (1.0 / d), ra, rb)),
             _ => None,
         };
         separated.unwrap_or_else(|| self.gjk(a, b))
@@ -221,7 +221,7 @@ fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64
             let start = if d.norm_squared() > 0.0 { (-a.dot(&d) / d.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
             let (p, q, dist) = minimise_along_segment(&a, &d, start, |x| {
                 let proj = c.project_local_point(&Point3::from(*x), true);
-                (proj.point.coords, proj.is_inside)
+                (!proj.is_inside).then(|| (proj.point.coords, (x - proj.point.coords).norm()))
             })?;
             Some((iso.transform_point(&Point3::from(p)).coords, iso.transform_point(&Point3::from(q)).coords, dist))
         }
@@ -229,64 +229,92 @@ fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64
     }
 }
 
+/// One evaluation of [`minimise_along_segment`] at a point `p` of the segment.
+#[derive(Clone, Copy)]
+struct Sample {
+    /// `d · (p − q)`: the slope `g'` times the distance (its sign without a division).
+    moment: f64,
+    p: Vector3<f64>,
+    q: Vector3<f64>,
+    dist: f64,
+}
+
+impl Sample {
+    /// The slope `g' = d · (p − q) / |p − q|`.
+    fn slope(&self) -> f64 {
+        self.moment / self.dist
+    }
+}
+
 /// Minimises `g(s) = dist(a + s d, C)` over `s ∈ [0, 1]` for a convex `C` given by its
-/// exact point projection `project` (the closest point, and whether the point is inside).
+/// exact point projection `project` (the closest point and the distance, `None` for a
+/// point inside).
 ///
 /// `g` is convex and C¹ while the segment stays out of `C`, with
 /// `g'(s) = d·n(s)`: from `start`, the bracket on the sign of `g'` is closed by an end
 /// point, then Illinois regula falsi on `g'`.
+///
+/// # Performance
+/// One projection when `start` is the minimum (the usual case: see
+/// [`segment_core`]), with the slope's sign taken without a division.
 fn minimise_along_segment(
     a: &Vector3<f64>,
     d: &Vector3<f64>,
     start: f64,
-    project: impl Fn(&Vector3<f64>) -> (Vector3<f64>, bool),
+    project: impl Fn(&Vector3<f64>) -> Option<(Vector3<f64>, f64)>,
 ) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
-    // (slope, point on segment, point on C, distance); None inside C
-    let eval = |s: f64| -> Option<(f64, Vector3<f64>, Vector3<f64>, f64)> {
+    let eval = |s: f64| -> Option<Sample> {
         let p = a + d * s;
-        let (q, inside) = project(&p);
-        let dist = (p - q).norm();
-        (!inside && dist > CORE_CONTACT).then(|| (d.dot(&(p - q)) / dist, p, q, dist))
+        let (q, dist) = project(&p)?;
+        (dist > CORE_CONTACT).then(|| Sample { moment: d.dot(&(p - q)), p, q, dist })
     };
+    let found = |e: Sample| Some((e.p, e.q, e.dist));
     let flat = 1e-12 * d.norm();
     let first = eval(start)?;
-    if first.0.abs() <= flat {
-        return Some((first.1, first.2, first.3));
+    if first.moment.abs() <= flat * first.dist {
+        return found(first);
     }
     // Close the bracket with the end point the slope points away from.
-    let end = if first.0 < 0.0 { 1.0 } else { 0.0 };
-    let other = eval(end)?;
-    if other.0 * first.0 > 0.0 {
-        return Some((other.1, other.2, other.3)); // monotone up to the end: minimum there
+    let end = if first.moment < 0.0 { 1.0 } else { 0.0 };
+    if end == start {
+        return found(first); // at an end, rising inwards: minimum there
     }
-    let ((mut s_lo, mut f_lo), (mut s_hi, mut f_hi)) =
-        if first.0 < 0.0 { ((start, first.0), (end, other.0)) } else { ((end, other.0), (start, first.0)) };
-    let mut best = if first.3 < other.3 { first } else { other };
+    let other = eval(end)?;
+    if other.moment * first.moment > 0.0 {
+        return found(other); // monotone up to the end: minimum there
+    }
+    let ((mut s_lo, mut f_lo), (mut s_hi, mut f_hi)) = if first.moment < 0.0 {
+        ((start, first.slope()), (end, other.slope()))
+    } else {
+        ((end, other.slope()), (start, first.slope()))
+    };
+    let mut best = if first.dist < other.dist { first } else { other };
     let mut last_side = 0i8;
     for _ in 0..SEGMENT_CORE_ITERATIONS {
         let s = ((s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo)).clamp(s_lo, s_hi);
         let e = eval(s)?;
-        if e.3 < best.3 {
+        if e.dist < best.dist {
             best = e;
         }
-        if e.0.abs() <= flat || s_hi - s_lo <= 1e-14 {
+        let slope = e.slope();
+        if slope.abs() <= flat || s_hi - s_lo <= 1e-14 {
             break;
         }
-        if e.0 < 0.0 {
-            (s_lo, f_lo) = (s, e.0);
+        if slope < 0.0 {
+            (s_lo, f_lo) = (s, slope);
             if last_side < 0 {
                 f_hi *= 0.5; // Illinois: keep the stale end from stalling the bracket
             }
             last_side = -1;
         } else {
-            (s_hi, f_hi) = (s, e.0);
+            (s_hi, f_hi) = (s, slope);
             if last_side > 0 {
                 f_lo *= 0.5;
             }
             last_side = 1;
         }
     }
-    Some((best.1, best.2, best.3))
+    found(best)
 }
 
 /// Iteration cap of [`minimise_along_segment`] (convergence is superlinear).

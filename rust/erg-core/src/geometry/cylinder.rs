@@ -37,25 +37,29 @@ impl CylinderAxis {
         (self.center - h, self.center + h)
     }
 
-    /// The point of the solid cylinder closest to `x`, and whether `x` is inside
-    /// (then the point is `x` itself).
+    /// The point of the solid cylinder closest to `x` and its distance, `None` if `x`
+    /// is inside.
     ///
     /// # Performance
-    /// Closed form in world coordinates: about 25 flops, a square root and a division
-    /// when `x` is radially outside; no frame change.
+    /// Closed form in world coordinates, no frame change: about 25 flops, a square
+    /// root and a division when `x` is radially outside, the distance from the same
+    /// radial length (a second square root only off a rim).
     #[inline]
-    pub(crate) fn project(&self, x: &Vector3<f64>) -> (Vector3<f64>, bool) {
+    pub(crate) fn project(&self, x: &Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
         let v = x - self.center;
         let y = v.dot(&self.axis);
         let radial = v - self.axis * y;
         let rho2 = radial.norm_squared();
-        let axial_inside = y.abs() <= self.half_height;
-        let radial_inside = rho2 <= self.radius * self.radius;
-        if axial_inside && radial_inside {
-            return (*x, true);
-        }
+        let beyond_cap = y.abs() - self.half_height;
         let on_axis = self.center + self.axis * y.clamp(-self.half_height, self.half_height);
-        let offset = if radial_inside { radial } else { radial * (self.radius / rho2.sqrt()) };
-        (on_axis + offset, false)
+        if rho2 <= self.radius * self.radius {
+            // Over a cap (or inside): the closest point is straight down on the cap.
+            return (beyond_cap > 0.0).then(|| (on_axis + radial, beyond_cap));
+        }
+        let rho = rho2.sqrt();
+        let q = on_axis + radial * (self.radius / rho);
+        let off_side = rho - self.radius;
+        let dist = if beyond_cap > 0.0 { (off_side * off_side + beyond_cap * beyond_cap).sqrt() } else { off_side };
+        Some((q, dist))
     }
 }
