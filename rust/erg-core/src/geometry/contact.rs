@@ -97,7 +97,7 @@ impl ConvexSolver {
     /// with exact point projections onto the core (a few projections, witness points
     /// and normal to ~1e-12). Everything else, and a segment reaching into a core:
     /// GJK on the cores (EPA when they overlap), then the radii are subtracted.
-    #[inline]
+    #[inline(always)]
     pub fn rounded(&mut self, a: &Rounded, b: &Rounded) -> PairContact {
         let (ra, rb) = (a.radius, b.radius);
         let separated = match (&a.core, &b.core) {
