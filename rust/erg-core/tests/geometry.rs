@@ -126,3 +126,115 @@ fn mesh_collisions_are_refused_naming_the_link() {
     let err = RobotGeometry::new(&model, None).unwrap_err().to_string();
     assert!(err.contains("'arm'") && err.contains("primitive"), "{err}");
 }
+
+/// A small deterministic generator in [-0.5, 0.5).
+fn uniform(state: &mut u64) -> f64 {
+    *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (*state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+}
+
+/// `min_{s ∈ [0, 1]} f(s)` for a convex `f`, by golden-section search to machine precision.
+fn golden_min(f: impl Fn(f64) -> f64) -> f64 {
+    let r = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..200 {
+        let (x1, x2) = (hi - r * (hi - lo), lo + r * (hi - lo));
+        if f(x1) < f(x2) {
+            hi = x2;
+        } else {
+            lo = x1;
+        }
+    }
+    f(0.0).min(f(1.0)).min(f(0.5 * (lo + hi)))
+}
+
+#[test]
+fn capsule_cylinder_distances_match_a_brute_force_minimisation() {
+    use erg_core::geometry::{ConvexSolver, Core, Rounded};
+    use nalgebra::Point3;
+    use parry3d_f64::query::PointQuery;
+    let v = Vector3::new;
+    let cylinder = Rounded::cylinder(v(0.1, -0.2, 0.0), v(0.3, 0.1, 0.6), 0.09);
+    let Core::Cylinder(pose, shape) = cylinder.core else { unreachable!() };
+    let mut solver = ConvexSolver::new();
+    let mut state = 3u64;
+    let mut checked = 0;
+    for _ in 0..3000 {
+        let mut point = || v(0.2, -0.05, 0.3) + v(uniform(&mut state), uniform(&mut state), uniform(&mut state)) * 1.4;
+        let (a, b) = (point(), point());
+        let radius = 0.02;
+        let capsule = Rounded::capsule(a, b, radius);
+        // the segment's distance to the cylinder through parry's own projection
+        let dist = |s: f64| {
+            let local = pose.inverse_transform_point(&Point3::from(a + (b - a) * s));
+            let p = shape.project_local_point(&local, true);
+            if p.is_inside { 0.0 } else { (local - p.point).norm() }
+        };
+        let reference = golden_min(dist);
+        if reference < 1e-6 {
+            continue; // touching or penetrating: EPA's business, not the closed form's
+        }
+        for c in [solver.rounded(&capsule, &cylinder), solver.rounded(&cylinder, &capsule)] {
+            assert!((c.distance - (reference - radius)).abs() < 1e-12, "{a:?} {b:?}: {} vs {}", c.distance, reference - radius);
+            // witness points a signed distance apart along a unit normal
+            assert!(((c.point_a - c.point_b).dot(&c.normal) - c.distance).abs() < 1e-12 && (c.normal.norm() - 1.0).abs() < 1e-12);
+        }
+        checked += 1;
+    }
+    assert!(checked > 1500, "{checked}");
+}
+
+#[test]
+fn capsule_pairs_match_a_brute_force_minimisation() {
+    use erg_core::geometry::{ConvexSolver, Rounded};
+    let mut solver = ConvexSolver::new();
+    let mut state = 5u64;
+    for k in 0..2000 {
+        let mut point = || Vector3::new(uniform(&mut state), uniform(&mut state), uniform(&mut state));
+        let (a0, a1, b0) = (point(), point(), point());
+        // every few pairs a sphere, or parallel segments
+        let b1 = match k % 5 {
+            0 => b0,
+            1 => b0 + (a1 - a0) * 0.7,
+            _ => point(),
+        };
+        let (ra, rb) = (0.01, 0.02);
+        let c = solver.rounded(&Rounded::capsule(a0, a1, ra), &Rounded::capsule(b0, b1, rb));
+        let reference = golden_min(|s| {
+            let p = a0 + (a1 - a0) * s;
+            golden_min(|t| (p - (b0 + (b1 - b0) * t)).norm())
+        });
+        assert!((c.distance - (reference - ra - rb)).abs() < 1e-12, "pair {k}: {} vs {}", c.distance, reference - ra - rb);
+        assert!(((c.point_a - c.point_b).dot(&c.normal) - c.distance).abs() < 1e-12 && (c.normal.norm() - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn gradients_match_the_point_jacobians_on_the_benchmark_scene() {
+    use erg_core::algorithms::point_gradient;
+    let Some((model, g)) = panda_geometry() else { return };
+    let scene = common::benchmark_scene();
+    let mut data = Data::new(&model);
+    let mut ws = DistanceWorkspace::new(&model, &g);
+    let mut state = 9u64;
+    for trial in 0..20 {
+        let q: Vec<f64> = if trial == 0 {
+            common::Q_START.to_vec()
+        } else {
+            model.joints.iter().map(|j| j.q_min + (j.q_max - j.q_min) * (uniform(&mut state) + 0.5)).collect()
+        };
+        forward_kinematics(&model, &mut data, &q).unwrap();
+        distances(&model, &data, &g, &scene, &mut ws).unwrap();
+        for (k, (pair, r)) in ws.pairs().iter().zip(ws.results()).enumerate() {
+            let mut want = vec![0.0; 7];
+            point_gradient(&model, &data, g.shapes[pair.shape].body, &r.point_robot, &r.normal, 1.0, &mut want);
+            if let PairKind::SelfCollision { other } = pair.kind {
+                point_gradient(&model, &data, g.shapes[other].body, &r.point_other, &r.normal, -1.0, &mut want);
+            }
+            let got = &ws.gradients()[k * 7..(k + 1) * 7];
+            for (x, y) in got.iter().zip(&want) {
+                assert!((x - y).abs() < 1e-13, "trial {trial} pair {k}: {got:?} vs {want:?}");
+            }
+        }
+    }
+}

@@ -63,3 +63,46 @@ impl CylinderAxis {
         Some((q, dist))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, Translation3, UnitQuaternion};
+    use parry3d_f64::query::PointQuery;
+
+    #[test]
+    fn projection_matches_parry_in_every_region() {
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.3, -0.2, 0.5),
+            UnitQuaternion::from_euler_angles(0.4, -0.7, 1.1),
+        );
+        let shape = Cylinder::new(0.35, 0.12);
+        let cylinder = CylinderAxis::new(&pose, &shape);
+        let mut state = 11u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut inside, mut outside) = (0, 0);
+        for _ in 0..4000 {
+            // local points over the sides, the caps, the rims and inside
+            let local = Point3::new(next() * 0.6, next() * 1.2, next() * 0.6);
+            let x = (pose * local).coords;
+            let reference = shape.project_local_point(&local, true);
+            match cylinder.project(&x) {
+                None => {
+                    assert!(reference.is_inside, "{local:?}");
+                    inside += 1;
+                }
+                Some((q, dist)) => {
+                    assert!(!reference.is_inside, "{local:?}");
+                    let q_ref = (pose * reference.point).coords;
+                    assert!((q - q_ref).norm() < 1e-15 * 4.0, "{local:?}: {q:?} vs {q_ref:?}");
+                    assert!((dist - (x - q_ref).norm()).abs() < 1e-15 * 4.0, "{local:?}");
+                    outside += 1;
+                }
+            }
+        }
+        assert!(inside > 100 && outside > 1000);
+    }
+}
