@@ -319,7 +319,10 @@ fn pair_speed(scene: &Scene, pair: &Pair) -> f64 {
 ///
 /// # Performance
 /// No allocation once the workspace is synchronised with the scene's layout.
-/// Closed form for sphere, capsule and wall pairs; GJK (EPA inside) otherwise.
+/// Closed form for sphere, capsule and wall pairs, a 1-D minimisation (usually one
+/// projection) for a capsule against a cylinder or box, GJK (EPA inside) otherwise.
+/// The gradient is one 6-term dot product per joint moving the pair's shapes, written
+/// into the row's fixed support pattern (no zero fill).
 pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &Scene, ws: &mut DistanceWorkspace) -> Result<()> {
     ws.sync(model, geometry, scene)?;
     place_shapes(geometry, &data.body_poses, &mut ws.placed);

@@ -3,8 +3,9 @@
 //! Every solid is a convex *core* (point, segment, box or cylinder) dilated by a
 //! radius ([`Rounded`]): spheres and capsules are segments with a radius, so the pairs
 //! the robot meets most (capsule–capsule, capsule–sphere, capsule–wall) are closed-form
-//! segment problems; the rest go through GJK/EPA on the cores (parry). Walls are
-//! half-spaces ([`HalfSpace`]).
+//! segment problems, a segment against a box or cylinder is a 1-D minimisation with
+//! exact projections, and the rest (and penetrating box or cylinder pairs) go through
+//! GJK/EPA on the cores (parry). Walls are half-spaces ([`HalfSpace`]).
 //!
 //! - [`RobotGeometry`]: the robot's shapes from its URDF collisions, and the
 //!   self-collision pairs (SRDF-filtered).
