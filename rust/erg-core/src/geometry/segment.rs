@@ -11,7 +11,8 @@ const DEGENERATE: f64 = 1e-24;
 /// `(c1, c2)`: the point on the first segment and the point on the second.
 ///
 /// # Performance
-/// Closed form, see [`segment_parameters`].
+/// Closed form (Ericson, *Real-Time Collision Detection*, §5.1.9): five dot products
+/// and one to two divisions, no iteration.
 #[inline]
 pub fn closest_points_segment_segment(
     p1: &Vector3<f64>,
