@@ -86,8 +86,16 @@ pub(crate) struct ClosedLoop<const L: usize> {
     c_m: Lanes<L>,
     c_h: V3<L>,
     c_i: Sym3<L>,
-    /// Gravity torques `g(q)`.
+    /// Gravity torques `g(q)` and the PD+g torques.
     gravity: Lanes<L>,
+    tau: Lanes<L>,
+    /// Joint limits (infinite on the padding) and the margins to them, see
+    /// [`Prediction::margins`].
+    tau_max: Lanes<L>,
+    q_min: Lanes<L>,
+    q_max: Lanes<L>,
+    dq_max: Lanes<L>,
+    margins: [f64; 3],
     /// Body twists at the world origin.
     v_lin: V3<L>,
     v_ang: V3<L>,
@@ -238,6 +246,12 @@ impl<const L: usize> ClosedLoop<L> {
             c_h: z,
             c_i: [[0.0; L]; 6],
             gravity: [0.0; L],
+            tau: [0.0; L],
+            tau_max: [f64::INFINITY; L],
+            q_min: [f64::NEG_INFINITY; L],
+            q_max: [f64::INFINITY; L],
+            dq_max: [f64::INFINITY; L],
+            margins: [f64::INFINITY; 3],
             v_lin: z,
             v_ang: z,
             a_lin: z,
@@ -284,6 +298,7 @@ impl<const L: usize> ClosedLoop<L> {
             for k in 0..3 {
                 s.com[k][l] = inertia.com[k];
             }
+            (s.tau_max[l], s.q_min[l], s.q_max[l], s.dq_max[l]) = (j.tau_max, j.q_min, j.q_max, j.dq_max);
             s.kp[l] = kp[l];
             s.kd[l] = kd[l];
             for &a in &model.supports[l] {
@@ -330,8 +345,8 @@ impl<const L: usize> ClosedLoop<L> {
         }
     }
 
-    /// Motion subspaces, world centres of mass and inertias, the composite inertias and
-    /// the gravity torques.
+    /// Motion subspaces, world centres of mass and inertias, the composite inertias, the
+    /// gravity and PD+g torques and their margins.
     #[inline(always)]
     fn inertias(&mut self) {
         for l in 0..L {
@@ -404,6 +419,16 @@ impl<const L: usize> ClosedLoop<L> {
             let f_ang = cross(get3(&self.c_h, l), up);
             self.gravity[l] = dot(get3(&self.s_lin, l), f_lin) + dot(get3(&self.s_ang, l), f_ang);
         }
+        let mut m = [[0.0; L]; 3];
+        for l in 0..L {
+            let (q, dq) = (self.q[l], self.dq[l]);
+            self.tau[l] = self.kp[l] * (self.q_v[l] - q) - self.kd[l] * dq + self.gravity[l];
+            // Padding lanes have infinite limits.
+            m[0][l] = self.tau_max[l] - self.tau[l].abs();
+            m[1][l] = (self.q_max[l] - q).min(q - self.q_min[l]);
+            m[2][l] = self.dq_max[l] - dq.abs();
+        }
+        self.margins = m.map(|x| x.into_iter().fold(f64::INFINITY, f64::min));
     }
 
     /// Body twists, then `C q̇` by Newton–Euler with `q̈ = 0` (gravity excluded), into
@@ -565,8 +590,12 @@ pub(crate) trait Prediction: std::fmt::Debug + Send + Sync {
     /// `q̇ += dt q̈`, then `q += dt q̇`. An error if the mass matrix is not positive
     /// definite.
     fn advance(&mut self, dt: f64) -> Result<()>;
-    /// Positions, velocities and gravity torques of the current sample, `nq` each.
+    /// Positions, velocities and PD+g torques `τ = K_P (q_v − q) − K_D q̇ + g(q)` of the
+    /// current sample, `nq` each.
     fn state(&self) -> (&[f64], &[f64], &[f64]);
+    /// The smallest torque, joint-range and joint-speed margins over the joints at the
+    /// current sample: `min τ_max − |τ|`, `min(q_max − q, q − q_min)`, `min q̇_max − |q̇|`.
+    fn margins(&self) -> [f64; 3];
     /// A boxed copy.
     fn boxed_clone(&self) -> Box<dyn Prediction>;
 }
@@ -650,7 +679,11 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
     }
 
     fn state(&self) -> (&[f64], &[f64], &[f64]) {
-        (&self.q[..self.n], &self.dq[..self.n], &self.gravity[..self.n])
+        (&self.q[..self.n], &self.dq[..self.n], &self.tau[..self.n])
+    }
+
+    fn margins(&self) -> [f64; 3] {
+        self.margins
     }
 
     fn boxed_clone(&self) -> Box<dyn Prediction> {

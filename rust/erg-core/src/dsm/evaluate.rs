@@ -38,7 +38,6 @@ pub struct Dsm {
     lever_finite: bool,
     lever_sum: f64,
     self_lever_sum: f64,
-    tau: Vec<f64>,
     bounds: DistanceBounds,
     trajectory: Trajectory,
 }
@@ -92,7 +91,6 @@ impl Dsm {
             lever,
             lever_sum,
             self_lever_sum,
-            tau: vec![0.0; n],
             bounds: DistanceBounds::new(n),
             trajectory: Trajectory {
                 t: vec![0.0; samples],
@@ -177,15 +175,8 @@ impl Dsm {
         for k in 0..=steps {
             let t = k as f64 * dt;
             self.prediction.sample();
-            let (q_k, dq_k, gravity) = self.prediction.state();
-            let (mut m_tau, mut m_pos, mut m_spd) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
-            for (i, j) in model.joints.iter().enumerate() {
-                let tau = s.kp[i] * (q_v[i] - q_k[i]) - s.kd[i] * dq_k[i] + gravity[i];
-                self.tau[i] = tau;
-                m_tau = m_tau.min((j.tau_max - tau).min(tau + j.tau_max));
-                m_pos = m_pos.min((j.q_max - q_k[i]).min(q_k[i] - j.q_min));
-                m_spd = m_spd.min(j.dq_max - dq_k[i].abs());
-            }
+            let (q_k, dq_k, tau_k) = self.prediction.state();
+            let [m_tau, m_pos, m_spd] = self.prediction.margins();
             run[Class::Torque.index()].update(m_tau - s.torque.delta, k, None);
             run[Class::JointPosition.index()].update(m_pos - s.joint_position.delta, k, None);
             run[Class::JointSpeed.index()].update(m_spd - s.joint_speed.delta, k, None);
@@ -235,7 +226,7 @@ impl Dsm {
                 self.trajectory.t[k] = t;
                 self.trajectory.q[k * n..(k + 1) * n].copy_from_slice(q_k);
                 self.trajectory.dq[k * n..(k + 1) * n].copy_from_slice(dq_k);
-                self.trajectory.tau[k * n..(k + 1) * n].copy_from_slice(&self.tau);
+                self.trajectory.tau[k * n..(k + 1) * n].copy_from_slice(tau_k);
             }
             if k == steps {
                 // E = ½ q̇ᵀ M q̇ + ½ (q_v − q)ᵀ K_P (q_v − q)
