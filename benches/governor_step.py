@@ -25,7 +25,7 @@ WARMUP = 200
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2000)
-    parser.add_argument("--mode", choices=("exact", "fast"), default="exact")
+    parser.add_argument("--mode", choices=("exact", "fast"), default=erg.Config().prediction.mode)
     args = parser.parse_args()
 
     robot = erg.panda()

@@ -37,7 +37,7 @@ def poses(human: erg.Human, n: int) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2000)
-    parser.add_argument("--mode", choices=("exact", "fast"), default="exact")
+    parser.add_argument("--mode", choices=("exact", "fast"), default=erg.Config().prediction.mode)
     parser.add_argument("--approach-speed", type=float, default=1.6)
     args = parser.parse_args()
 
