@@ -328,15 +328,18 @@ pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &S
     place_shapes(geometry, &data.body_poses, &mut ws.placed);
     ws.paths.update(data);
     let DistanceWorkspace { nq, pairs, pair_bodies, results, gradients, paths, placed, solver, .. } = ws;
+    // Contacts first, gradients second: each loop stays small, and the gradients'
+    // independent dot products are not queued behind the contacts' divisions.
+    for (pair, result) in pairs.iter().zip(results.iter_mut()) {
+        *result = contact(solver, placed, scene, pair).into();
+    }
     let rows = gradients.chunks_exact_mut(*nq);
-    for (((pair, [body_a, body_b]), result), row) in pairs.iter().zip(pair_bodies.iter()).zip(results.iter_mut()).zip(rows) {
-        let c = contact(solver, placed, scene, pair);
-        let wa = wrench(&c.point_a, &c.normal);
+    for (((pair, [body_a, body_b]), r), row) in pairs.iter().zip(pair_bodies.iter()).zip(results.iter()).zip(rows) {
+        let wa = wrench(&r.point_robot, &r.normal);
         match pair.kind {
             PairKind::Obstacle { .. } => paths.point_gradient(*body_a, &wa, row),
-            PairKind::SelfCollision { .. } => paths.pair_gradient((*body_a, &wa), (*body_b, &wrench(&c.point_b, &c.normal)), row),
+            PairKind::SelfCollision { .. } => paths.pair_gradient((*body_a, &wa), (*body_b, &wrench(&r.point_other, &r.normal)), row),
         }
-        *result = c.into();
     }
     Ok(())
 }
