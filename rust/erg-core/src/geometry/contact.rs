@@ -28,7 +28,7 @@ pub struct PairContact {
 
 impl PairContact {
     /// From the closest points of the two cores and the dilation radii.
-    #[inline]
+    #[inline(always)]
     fn from_cores(core_a: Vector3<f64>, core_b: Vector3<f64>, core_distance: f64, normal: Vector3<f64>, ra: f64, rb: f64) -> Self {
         PairContact {
             distance: core_distance - ra - rb,
@@ -146,7 +146,7 @@ impl ConvexSolver {
 
 /// Signed distance from a rounded solid `a` to a half-space `b` (closed form: the
 /// support point of `a` towards the forbidden side).
-#[inline]
+#[inline(always)]
 pub fn rounded_halfspace(a: &Rounded, b: &HalfSpace) -> PairContact {
     let pa = a.support_point(&b.normal);
     let distance = b.offset - b.normal.dot(&pa);

@@ -44,7 +44,7 @@ impl CylinderAxis {
     /// Closed form in world coordinates, no frame change: about 25 flops, a square
     /// root and a division when `x` is radially outside, the distance from the same
     /// radial length (a second square root only off a rim).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn project(&self, x: &Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
         let v = x - self.center;
         let y = v.dot(&self.axis);

@@ -286,7 +286,9 @@ impl DistanceWorkspace {
 }
 
 /// The contact of `pair` for the robot shapes `placed`.
-#[inline]
+// Always inlined: with two callers (distances, pair_value) the compiler would keep it
+// out of line, and its result would go through memory on every pair.
+#[inline(always)]
 fn contact(solver: &mut ConvexSolver, placed: &[Rounded], scene: &Scene, pair: &Pair) -> PairContact {
     let a = &placed[pair.shape];
     match pair.kind {

@@ -87,7 +87,7 @@ impl JointPaths {
 /// The wrench `w = (n, p × n)` of a unit force `n` at the point `p`: the gradient of
 /// `n · p` along joint `j` is `S_j · w` for every joint `j` that moves `p`
 /// (`n · (S_lin + S_ang × p) = n · S_lin + (p × n) · S_ang`).
-#[inline]
+#[inline(always)]
 pub(crate) fn wrench(point: &Vector3<f64>, normal: &Vector3<f64>) -> [f64; 6] {
     let m = point.cross(normal);
     [normal.x, normal.y, normal.z, m.x, m.y, m.z]

@@ -130,7 +130,7 @@ impl Rounded {
     }
 
     /// The farthest point of the solid along the unit direction `dir`.
-    #[inline]
+    #[inline(always)]
     pub fn support_point(&self, dir: &Vector3<f64>) -> Vector3<f64> {
         let core = match &self.core {
             Core::Segment(s) => s.local_support_point(dir).coords,
