@@ -8,7 +8,7 @@ use parry3d_f64::shape::{Cuboid, Cylinder, Segment};
 
 use super::cylinder::CylinderAxis;
 use super::primitive::{Core, HalfSpace, Rounded};
-use super::segment::segment_parameters;
+use super::segment::{segment_parameters, SquaredLength};
 
 /// Relative orientations of the EPA warm-up in [`ConvexSolver::new`].
 const WARM_UP_ORIENTATIONS: usize = 24;
@@ -99,9 +99,16 @@ impl ConvexSolver {
     /// GJK on the cores (EPA when they overlap), then the radii are subtracted.
     #[inline(always)]
     pub fn rounded(&mut self, a: &Rounded, b: &Rounded) -> PairContact {
+        self.rounded_with_lengths(a, a.core.squared_length(), b, b.core.squared_length())
+    }
+
+    /// [`rounded`](ConvexSolver::rounded) with the squared lengths of segment cores
+    /// given (cached by the caller; ignored for other cores).
+    #[inline(always)]
+    pub(crate) fn rounded_with_lengths(&mut self, a: &Rounded, la: SquaredLength, b: &Rounded, lb: SquaredLength) -> PairContact {
         let (ra, rb) = (a.radius, b.radius);
         let separated = match (&a.core, &b.core) {
-            (Core::Segment(sa), Core::Segment(sb)) => return capsule_capsule(sa, ra, sb, rb),
+            (Core::Segment(sa), Core::Segment(sb)) => return capsule_capsule((sa, la, ra), (sb, lb, rb)),
             (Core::Segment(sa), cb) => segment_core(sa, cb).map(|(pa, pb, d)| PairContact::from_cores(pa, pb, d, (pa - pb) * (1.0 / d), ra, rb)),
             (ca, Core::Segment(sb)) => segment_core(sb, ca).map(|(pb, pa, d)| PairContact::from_cores(pa, pb, d, (pa - pb) * (1.0 / d), ra, rb)),
             _ => None,
@@ -157,11 +164,12 @@ pub fn rounded_halfspace(a: &Rounded, b: &HalfSpace) -> PairContact {
 /// segments, then the radii.
 ///
 /// # Performance
-/// Closed form: the segment parameters, one square root and one division.
+/// Closed form: the segment parameters, one square root and two divisions (one with
+/// the lengths given).
 #[inline(always)]
-fn capsule_capsule(sa: &Segment, ra: f64, sb: &Segment, rb: f64) -> PairContact {
+fn capsule_capsule((sa, la, ra): (&Segment, SquaredLength, f64), (sb, lb, rb): (&Segment, SquaredLength, f64)) -> PairContact {
     let (da, db) = (sa.b - sa.a, sb.b - sb.a);
-    let (s, t) = segment_parameters(&sa.a.coords, &da, &sb.a.coords, &db);
+    let (s, t) = segment_parameters(&sa.a.coords, &da, la, &sb.a.coords, &db, lb);
     let (ca, cb) = (sa.a.coords + da * s, sb.a.coords + db * t);
     let d = ca - cb;
     let dist2 = d.norm_squared();
@@ -212,7 +220,8 @@ fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64
             let cylinder = CylinderAxis::new(iso, c);
             let (a, d) = (seg.a.coords, seg.b - seg.a);
             let (e0, e1) = cylinder.ends();
-            let start = segment_parameters(&a, &d, &e0, &(e1 - e0)).0;
+            let axis = e1 - e0;
+            let start = segment_parameters(&a, &d, SquaredLength::of(&d), &e0, &axis, SquaredLength::of(&axis)).0;
             minimise_along_segment(&a, &d, start, |x| cylinder.project(x))
         }
         Core::Box(iso, c) => {

@@ -7,6 +7,7 @@ use super::gradient::{wrench, JointPaths};
 use super::primitive::{BoundingSphere, Rounded};
 use super::robot::{place_shapes, RobotGeometry};
 use super::scene::{Group, ObstacleId, Scene, Solid};
+use super::segment::SquaredLength;
 use crate::error::{ErgError, Result};
 use crate::model::{Data, Model};
 
@@ -107,6 +108,8 @@ pub struct DistanceWorkspace {
     nq: usize,
     layout: Option<u64>,
     placed: Vec<Rounded>,
+    /// Per robot shape, its core's squared length (rigid: fixed at construction).
+    lengths: Vec<SquaredLength>,
     bounds: Vec<BoundingSphere>,
     /// Per shape, the configuration count at which `placed` and `bounds` were last
     /// written ([`place_pair`](DistanceWorkspace::place_pair) places lazily).
@@ -126,10 +129,12 @@ impl DistanceWorkspace {
     pub fn new(model: &Model, geometry: &RobotGeometry) -> Self {
         let n = geometry.shapes.len();
         let placed = geometry.shapes.iter().map(|s| s.local).collect();
+        let lengths = geometry.shapes.iter().map(|s| s.local.core.squared_length()).collect();
         DistanceWorkspace {
             nq: model.nq(),
             layout: None,
             placed,
+            lengths,
             bounds: vec![BoundingSphere { center: Vector3::zeros(), radius: 0.0 }; n],
             placed_at: vec![0; n],
             configuration: 0,
@@ -263,7 +268,7 @@ impl DistanceWorkspace {
                 let o = &scene.obstacles()[index];
                 let lb = match &o.solid {
                     Solid::HalfSpace(h) => h.distance_lower_bound(a),
-                    Solid::Rounded(_, b) => a.distance_lower_bound(b),
+                    Solid::Rounded(_, b, _) => a.distance_lower_bound(b),
                 };
                 lb - o.speed * t
             }
@@ -281,7 +286,7 @@ impl DistanceWorkspace {
     #[inline]
     pub fn pair_value(&mut self, scene: &Scene, k: usize, t: f64) -> f64 {
         let pair = self.pairs[k];
-        contact(&mut self.solver, &self.placed, scene, &pair).distance - pair_speed(scene, &pair) * t
+        contact(&mut self.solver, &self.placed, &self.lengths, scene, &pair).distance - pair_speed(scene, &pair) * t
     }
 }
 
@@ -289,14 +294,14 @@ impl DistanceWorkspace {
 // Always inlined: with two callers (distances, pair_value) the compiler would keep it
 // out of line, and its result would go through memory on every pair.
 #[inline(always)]
-fn contact(solver: &mut ConvexSolver, placed: &[Rounded], scene: &Scene, pair: &Pair) -> PairContact {
-    let a = &placed[pair.shape];
+fn contact(solver: &mut ConvexSolver, placed: &[Rounded], lengths: &[SquaredLength], scene: &Scene, pair: &Pair) -> PairContact {
+    let (a, la) = (&placed[pair.shape], lengths[pair.shape]);
     match pair.kind {
         PairKind::Obstacle { index, .. } => match &scene.obstacles()[index].solid {
             Solid::HalfSpace(h) => rounded_halfspace(a, h),
-            Solid::Rounded(r, _) => solver.rounded(a, r),
+            Solid::Rounded(r, _, lr) => solver.rounded_with_lengths(a, la, r, *lr),
         },
-        PairKind::SelfCollision { other } => solver.rounded(a, &placed[other]),
+        PairKind::SelfCollision { other } => solver.rounded_with_lengths(a, la, &placed[other], lengths[other]),
     }
 }
 
@@ -329,11 +334,11 @@ pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &S
     ws.sync(model, geometry, scene)?;
     place_shapes(geometry, &data.body_poses, &mut ws.placed);
     ws.paths.update(data);
-    let DistanceWorkspace { nq, pairs, pair_bodies, results, gradients, paths, placed, solver, .. } = ws;
+    let DistanceWorkspace { nq, pairs, pair_bodies, results, gradients, paths, placed, lengths, solver, .. } = ws;
     // Contacts first, gradients second: each loop stays small, and the gradients'
     // independent dot products are not queued behind the contacts' divisions.
     for (pair, result) in pairs.iter().zip(results.iter_mut()) {
-        *result = contact(solver, placed, scene, pair).into();
+        *result = contact(solver, placed, lengths, scene, pair).into();
     }
     let rows = gradients.chunks_exact_mut(*nq);
     for (((pair, [body_a, body_b]), r), row) in pairs.iter().zip(pair_bodies.iter()).zip(results.iter()).zip(rows) {

@@ -3,6 +3,7 @@
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::shape::{Cuboid, Cylinder, Segment, SupportMap};
 
+use super::segment::SquaredLength;
 use crate::spatial::Pose;
 
 /// The convex core of a [`Rounded`] solid, in world coordinates (or in a body frame
@@ -74,6 +75,15 @@ pub(crate) fn y_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
 }
 
 impl Core {
+    /// A segment core's [`SquaredLength`] (zero for other cores, which do not use it).
+    #[inline]
+    pub(crate) fn squared_length(&self) -> SquaredLength {
+        match self {
+            Core::Segment(s) => SquaredLength::of(&(s.b - s.a)),
+            Core::Box(..) | Core::Cylinder(..) => SquaredLength::default(),
+        }
+    }
+
     /// The core as a parry support map and its pose (identity for a segment, whose
     /// end points are already world coordinates).
     #[inline]

@@ -6,6 +6,7 @@ use nalgebra::Vector3;
 
 use super::body::{Body, Limb};
 use super::primitive::{BoundingSphere, HalfSpace, Rounded};
+use super::segment::SquaredLength;
 use crate::error::{check_vector, ErgError, Result};
 use crate::spatial::Pose;
 
@@ -92,11 +93,13 @@ pub struct ObstaclePatch {
     pub speed: Option<f64>,
 }
 
-/// The geometry an obstacle is evaluated with.
+/// The geometry an obstacle is evaluated with: a half-space, or a rounded solid with
+/// its bounding sphere and its core's squared length (computed when the obstacle is
+/// set, not for every pair).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Solid {
     HalfSpace(HalfSpace),
-    Rounded(Rounded, BoundingSphere),
+    Rounded(Rounded, BoundingSphere, SquaredLength),
 }
 
 /// One obstacle of a [`Scene`].
@@ -208,7 +211,7 @@ impl ObstacleShape {
 
     /// The solid it is evaluated with.
     fn solid(&self) -> Solid {
-        let rounded = |r: Rounded| Solid::Rounded(r, r.bounding_sphere());
+        let rounded = |r: Rounded| Solid::Rounded(r, r.bounding_sphere(), r.core.squared_length());
         match *self {
             ObstacleShape::Wall { normal, offset } => Solid::HalfSpace(HalfSpace { normal, offset }),
             ObstacleShape::Sphere { center, radius } => rounded(Rounded::sphere(center, radius)),

@@ -12,7 +12,7 @@ const DEGENERATE: f64 = 1e-24;
 ///
 /// # Performance
 /// Closed form (Ericson, *Real-Time Collision Detection*, §5.1.9): five dot products
-/// and one to two divisions, no iteration.
+/// and a few divisions, no iteration.
 #[inline]
 pub fn closest_points_segment_segment(
     p1: &Vector3<f64>,
@@ -21,31 +21,55 @@ pub fn closest_points_segment_segment(
     q2: &Vector3<f64>,
 ) -> (Vector3<f64>, Vector3<f64>) {
     let (d1, d2) = (q1 - p1, q2 - p2);
-    let (s, t) = segment_parameters(p1, &d1, p2, &d2);
+    let (s, t) = segment_parameters(p1, &d1, SquaredLength::of(&d1), p2, &d2, SquaredLength::of(&d2));
     (p1 + d1 * s, p2 + d2 * t)
 }
 
+/// A segment's squared length and its reciprocal (0 for a point), computed once per
+/// segment rather than once per pair: a rigid motion keeps it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct SquaredLength {
+    value: f64,
+    inverse: f64,
+}
+
+impl SquaredLength {
+    /// The squared length of the direction `d`.
+    #[inline]
+    pub(crate) fn of(d: &Vector3<f64>) -> Self {
+        let value = d.norm_squared();
+        SquaredLength { value, inverse: if value > DEGENERATE { 1.0 / value } else { 0.0 } }
+    }
+}
+
 /// The parameters `(s, t) ∈ [0, 1]²` of the closest points `p1 + s d1` and
-/// `p2 + t d2` of two segments given by a start and a direction (either may be a point).
+/// `p2 + t d2` of two segments given by a start, a direction and its
+/// [`SquaredLength`] (either may be a point).
 ///
 /// # Performance
 /// Closed form (Ericson, *Real-Time Collision Detection*, §5.1.9): five dot products
-/// and one to two divisions, no iteration.
+/// and, for two proper segments, one division (the reciprocal lengths do the rest).
 #[inline(always)]
-pub(crate) fn segment_parameters(p1: &Vector3<f64>, d1: &Vector3<f64>, p2: &Vector3<f64>, d2: &Vector3<f64>) -> (f64, f64) {
+pub(crate) fn segment_parameters(
+    p1: &Vector3<f64>,
+    d1: &Vector3<f64>,
+    l1: SquaredLength,
+    p2: &Vector3<f64>,
+    d2: &Vector3<f64>,
+    l2: SquaredLength,
+) -> (f64, f64) {
     let r = p1 - p2;
-    let a = d1.norm_squared();
-    let e = d2.norm_squared();
+    let (a, e) = (l1.value, l2.value);
     let f = d2.dot(&r);
     if a <= DEGENERATE && e <= DEGENERATE {
         return (0.0, 0.0);
     }
     if a <= DEGENERATE {
-        return (0.0, (f / e).clamp(0.0, 1.0));
+        return (0.0, (f * l2.inverse).clamp(0.0, 1.0));
     }
     let c = d1.dot(&r);
     if e <= DEGENERATE {
-        return ((-c / a).clamp(0.0, 1.0), 0.0);
+        return ((-c * l1.inverse).clamp(0.0, 1.0), 0.0);
     }
     let b = d1.dot(d2);
     let denom = a * e - b * b;
@@ -54,11 +78,11 @@ pub(crate) fn segment_parameters(p1: &Vector3<f64>, d1: &Vector3<f64>, p2: &Vect
     // t = (b s + f) / e, clamped; a clamped t moves s to the point closest to that end.
     let t_num = b * s + f;
     if t_num < 0.0 {
-        ((-c / a).clamp(0.0, 1.0), 0.0)
+        ((-c * l1.inverse).clamp(0.0, 1.0), 0.0)
     } else if t_num > e {
-        (((b - c) / a).clamp(0.0, 1.0), 1.0)
+        (((b - c) * l1.inverse).clamp(0.0, 1.0), 1.0)
     } else {
-        (s, t_num / e)
+        (s, t_num * l2.inverse)
     }
 }
 
