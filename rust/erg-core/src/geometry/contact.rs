@@ -109,8 +109,8 @@ impl ConvexSolver {
         let (ra, rb) = (a.radius, b.radius);
         let separated = match (&a.core, &b.core) {
             (Core::Segment(sa), Core::Segment(sb)) => return capsule_capsule((sa, la, ra), (sb, lb, rb)),
-            (Core::Segment(sa), cb) => segment_core(sa, cb).map(|(pa, pb, d)| PairContact::from_cores(pa, pb, d, (pa - pb) * (1.0 / d), ra, rb)),
-            (ca, Core::Segment(sb)) => segment_core(sb, ca).map(|(pb, pa, d)| PairContact::from_cores(pa, pb, d, (pa - pb) * (1.0 / d), ra, rb)),
+            (Core::Segment(sa), cb) => segment_core(sa, cb).map(|(pa, pb, d, n)| PairContact::from_cores(pa, pb, d, n, ra, rb)),
+            (ca, Core::Segment(sb)) => segment_core(sb, ca).map(|(pb, pa, d, n)| PairContact::from_cores(pa, pb, d, -n, ra, rb)),
             _ => None,
         };
         separated.unwrap_or_else(|| self.gjk(a, b))
@@ -210,11 +210,11 @@ const CORE_CONTACT: f64 = 1e-9;
 /// their frame.
 ///
 /// # Returns
-/// `(point on segment, point on core, distance)` in world coordinates, or `None` if
-/// the segment meets (or comes within [`CORE_CONTACT`] of) the core, or the core is a
-/// segment (closed-form elsewhere).
+/// `(point on segment, point on core, distance, unit normal from the core towards the
+/// segment)` in world coordinates, or `None` if the segment meets (or comes within
+/// [`CORE_CONTACT`] of) the core, or the core is a segment (closed-form elsewhere).
 #[inline(never)] // iterative and rare next to capsule pairs: kept out of the callers' hot loops
-fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+fn segment_core(seg: &Segment, core: &Core) -> Option<Closest> {
     match core {
         Core::Cylinder(iso, c) => {
             let cylinder = CylinderAxis::new(iso, c);
@@ -228,36 +228,37 @@ fn segment_core(seg: &Segment, core: &Core) -> Option<(Vector3<f64>, Vector3<f64
             let (a, b) = (iso.inverse_transform_point(&seg.a).coords, iso.inverse_transform_point(&seg.b).coords);
             let d = b - a;
             let start = if d.norm_squared() > 0.0 { (-a.dot(&d) / d.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
-            let (p, q, dist) = minimise_along_segment(&a, &d, start, |x| {
+            let (p, q, dist, n) = minimise_along_segment(&a, &d, start, |x| {
                 let proj = c.project_local_point(&Point3::from(*x), true);
-                (!proj.is_inside).then(|| (proj.point.coords, (x - proj.point.coords).norm()))
+                let off = x - proj.point.coords;
+                let dist = off.norm();
+                (!proj.is_inside).then(|| (proj.point.coords, dist, off * (1.0 / dist)))
             })?;
-            Some((iso.transform_point(&Point3::from(p)).coords, iso.transform_point(&Point3::from(q)).coords, dist))
+            let world = |x: Vector3<f64>| iso.transform_point(&Point3::from(x)).coords;
+            Some((world(p), world(q), dist, iso.rotation * n))
         }
         Core::Segment(_) => None,
     }
 }
 
+/// `(point on the segment, point on the core, distance, unit normal from the core
+/// towards the segment)`.
+type Closest = (Vector3<f64>, Vector3<f64>, f64, Vector3<f64>);
+
 /// One evaluation of [`minimise_along_segment`] at a point `p` of the segment.
 #[derive(Clone, Copy)]
 struct Sample {
-    /// `d · (p − q)`: the slope `g'` times the distance (its sign without a division).
-    moment: f64,
+    /// `g' = d · n`.
+    slope: f64,
     p: Vector3<f64>,
     q: Vector3<f64>,
     dist: f64,
-}
-
-impl Sample {
-    /// The slope `g' = d · (p − q) / |p − q|`.
-    fn slope(&self) -> f64 {
-        self.moment / self.dist
-    }
+    normal: Vector3<f64>,
 }
 
 /// Minimises `g(s) = dist(a + s d, C)` over `s ∈ [0, 1]` for a convex `C` given by its
-/// exact point projection `project` (the closest point and the distance, `None` for a
-/// point inside).
+/// exact point projection `project` (the closest point, the distance and the unit
+/// normal towards the point; `None` for a point inside).
 ///
 /// `g` is convex and C¹ while the segment stays out of `C`, with
 /// `g'(s) = d·n(s)`: from `start`, the bracket on the sign of `g'` is closed by an end
@@ -265,38 +266,35 @@ impl Sample {
 ///
 /// # Performance
 /// One projection when `start` is the minimum (the usual case: see
-/// [`segment_core`]), with the slope's sign taken without a division.
+/// [`segment_core`]), and no division beyond the projection's.
 fn minimise_along_segment(
     a: &Vector3<f64>,
     d: &Vector3<f64>,
     start: f64,
-    project: impl Fn(&Vector3<f64>) -> Option<(Vector3<f64>, f64)>,
-) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+    project: impl Fn(&Vector3<f64>) -> Option<(Vector3<f64>, f64, Vector3<f64>)>,
+) -> Option<Closest> {
     let eval = |s: f64| -> Option<Sample> {
         let p = a + d * s;
-        let (q, dist) = project(&p)?;
-        (dist > CORE_CONTACT).then(|| Sample { moment: d.dot(&(p - q)), p, q, dist })
+        let (q, dist, normal) = project(&p)?;
+        (dist > CORE_CONTACT).then(|| Sample { slope: d.dot(&normal), p, q, dist, normal })
     };
-    let found = |e: Sample| Some((e.p, e.q, e.dist));
+    let found = |e: Sample| Some((e.p, e.q, e.dist, e.normal));
     let flat = 1e-12 * d.norm();
     let first = eval(start)?;
-    if first.moment.abs() <= flat * first.dist {
+    if first.slope.abs() <= flat {
         return found(first);
     }
     // Close the bracket with the end point the slope points away from.
-    let end = if first.moment < 0.0 { 1.0 } else { 0.0 };
+    let end = if first.slope < 0.0 { 1.0 } else { 0.0 };
     if end == start {
         return found(first); // at an end, rising inwards: minimum there
     }
     let other = eval(end)?;
-    if other.moment * first.moment > 0.0 {
+    if other.slope * first.slope > 0.0 {
         return found(other); // monotone up to the end: minimum there
     }
-    let ((mut s_lo, mut f_lo), (mut s_hi, mut f_hi)) = if first.moment < 0.0 {
-        ((start, first.slope()), (end, other.slope()))
-    } else {
-        ((end, other.slope()), (start, first.slope()))
-    };
+    let ((mut s_lo, mut f_lo), (mut s_hi, mut f_hi)) =
+        if first.slope < 0.0 { ((start, first.slope), (end, other.slope)) } else { ((end, other.slope), (start, first.slope)) };
     let mut best = if first.dist < other.dist { first } else { other };
     let mut last_side = 0i8;
     for _ in 0..SEGMENT_CORE_ITERATIONS {
@@ -305,18 +303,17 @@ fn minimise_along_segment(
         if e.dist < best.dist {
             best = e;
         }
-        let slope = e.slope();
-        if slope.abs() <= flat || s_hi - s_lo <= 1e-14 {
+        if e.slope.abs() <= flat || s_hi - s_lo <= 1e-14 {
             break;
         }
-        if slope < 0.0 {
-            (s_lo, f_lo) = (s, slope);
+        if e.slope < 0.0 {
+            (s_lo, f_lo) = (s, e.slope);
             if last_side < 0 {
                 f_hi *= 0.5; // Illinois: keep the stale end from stalling the bracket
             }
             last_side = -1;
         } else {
-            (s_hi, f_hi) = (s, slope);
+            (s_hi, f_hi) = (s, e.slope);
             if last_side > 0 {
                 f_lo *= 0.5;
             }

@@ -37,15 +37,16 @@ impl CylinderAxis {
         (self.center - h, self.center + h)
     }
 
-    /// The point of the solid cylinder closest to `x` and its distance, `None` if `x`
-    /// is inside.
+    /// The point of the solid cylinder closest to `x`, its distance and the unit
+    /// normal from that point towards `x`; `None` if `x` is inside.
     ///
     /// # Performance
     /// Closed form in world coordinates, no frame change: about 25 flops, a square
-    /// root and a division when `x` is radially outside, the distance from the same
-    /// radial length (a second square root only off a rim).
+    /// root and a division when `x` is radially outside; the distance and the normal
+    /// come from the same radial length (a second square root and division only off a
+    /// rim).
     #[inline(always)]
-    pub(crate) fn project(&self, x: &Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
+    pub(crate) fn project(&self, x: &Vector3<f64>) -> Option<(Vector3<f64>, f64, Vector3<f64>)> {
         let v = x - self.center;
         let y = v.dot(&self.axis);
         let radial = v - self.axis * y;
@@ -54,13 +55,17 @@ impl CylinderAxis {
         let on_axis = self.center + self.axis * y.clamp(-self.half_height, self.half_height);
         if rho2 <= self.radius * self.radius {
             // Over a cap (or inside): the closest point is straight down on the cap.
-            return (beyond_cap > 0.0).then(|| (on_axis + radial, beyond_cap));
+            return (beyond_cap > 0.0).then(|| (on_axis + radial, beyond_cap, self.axis * y.signum()));
         }
-        let rho = rho2.sqrt();
-        let q = on_axis + radial * (self.radius / rho);
-        let off_side = rho - self.radius;
-        let dist = if beyond_cap > 0.0 { (off_side * off_side + beyond_cap * beyond_cap).sqrt() } else { off_side };
-        Some((q, dist))
+        let inv_rho = 1.0 / rho2.sqrt();
+        let q = on_axis + radial * (self.radius * inv_rho);
+        if beyond_cap > 0.0 {
+            // Off a rim.
+            let off = x - q;
+            let dist = off.norm();
+            return Some((q, dist, off * (1.0 / dist)));
+        }
+        Some((q, rho2 * inv_rho - self.radius, radial * inv_rho))
     }
 }
 
@@ -94,11 +99,12 @@ mod tests {
                     assert!(reference.is_inside, "{local:?}");
                     inside += 1;
                 }
-                Some((q, dist)) => {
+                Some((q, dist, normal)) => {
                     assert!(!reference.is_inside, "{local:?}");
                     let q_ref = (pose * reference.point).coords;
                     assert!((q - q_ref).norm() < 1e-15 * 4.0, "{local:?}: {q:?} vs {q_ref:?}");
                     assert!((dist - (x - q_ref).norm()).abs() < 1e-15 * 4.0, "{local:?}");
+                    assert!((q + normal * dist - x).norm() < 1e-15 * 4.0, "{local:?}");
                     outside += 1;
                 }
             }
