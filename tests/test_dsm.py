@@ -27,7 +27,8 @@ def reference():
 
 
 def config(**tables):
-    base = {"terminal": {"energy_max": 2.0}}
+    # The definition itself unless a test asks for the (default) fast mode.
+    base = {"terminal": {"energy_max": 2.0}, "prediction": {"mode": "exact"}}
     base.update(tables)
     return erg.Config().updated(base)
 
