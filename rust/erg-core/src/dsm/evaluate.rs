@@ -171,7 +171,19 @@ impl Dsm {
         if let Some(screen) = self.screen.as_mut() {
             screen.reset();
         }
+        let kappa = [
+            s.torque.kappa,
+            s.joint_position.kappa,
+            s.joint_speed.kappa,
+            s.ee_linear.kappa,
+            s.ee_angular.kappa,
+            s.obstacles.kappa,
+            s.humans.kappa,
+            s.self_collision.kappa,
+        ];
         let mut energy_terminal = 0.0;
+        // Fast mode: each distance class's carried bound at the last check sample.
+        let mut at_check = [f64::NEG_INFINITY; 3];
         for k in 0..=steps {
             let t = k as f64 * dt;
             self.prediction.sample();
@@ -188,16 +200,31 @@ impl Dsm {
             if let (Some(g), Some(ws), Some(screen)) = (geometry, self.distances.as_mut(), self.screen.as_mut()) {
                 let deltas = [s.obstacles.delta, s.humans.delta, s.self_collision.delta];
                 let check = stride > 1 && (k % stride == 0 || k == steps);
+                // Fast mode: the smallest Δ_c so far. A class whose carried bound gives a
+                // Δ_c at or above it, and will still after another stride shrinking as
+                // fast as over the last one, cannot be what limits Δ now: its check is put
+                // off. Any bound is a valid lower bound (Δ stays at or below exact); this
+                // only keeps the deferred ones from getting looser than a check would.
+                let leading = if check { (0..8).map(|c| kappa[c] * run[c].value).fold(f64::INFINITY, f64::min) } else { 0.0 };
                 // Per class, the cutoff passed to the distance evaluation (shifted units):
                 // −∞ skips the class. Exact mode: evaluate a class only if its bound could
-                // beat the running minimum; fast mode: every class at check samples.
+                // beat the running minimum; fast mode: every class that could limit Δ, at
+                // check samples.
                 let mut cutoff = [f64::NEG_INFINITY; 3];
                 for (c, class) in DISTANCE_CLASSES.iter().enumerate() {
-                    let matters = run[class.index()].value + deltas[c];
+                    let bound = || self.bounds.bound(c, &self.lever, q_k, t, speeds[c]);
                     if check {
-                        cutoff[c] = f64::INFINITY;
-                    } else if stride == 1 && !(self.bounds.bound(c, &self.lever, q_k, t, speeds[c]) >= matters) {
-                        cutoff[c] = matters;
+                        let (bound, ties) = (bound(), leading / kappa[class.index()] + deltas[c]);
+                        let shrink = (at_check[c] - bound).max(0.0);
+                        at_check[c] = bound;
+                        if !(bound > f64::NEG_INFINITY && bound - 2.0 * shrink >= ties) {
+                            cutoff[c] = f64::INFINITY;
+                        }
+                    } else if stride == 1 {
+                        let matters = run[class.index()].value + deltas[c];
+                        if !(bound() >= matters) {
+                            cutoff[c] = matters;
+                        }
                     }
                 }
                 if cutoff.iter().any(|c| *c > f64::NEG_INFINITY) {
@@ -211,6 +238,7 @@ impl Dsm {
                         if cutoff[c] > f64::NEG_INFINITY {
                             // Exact below the cutoff; at or above it, the cutoff bounds it.
                             self.bounds.set(c, found[c].value.min(cutoff[c]), found[c].pair, q_k, t);
+                            at_check[c] = found[c].value.min(cutoff[c]);
                             run[DISTANCE_CLASSES[c].index()].update(found[c].value - deltas[c], k, found[c].pair);
                         }
                     }
@@ -236,17 +264,6 @@ impl Dsm {
             }
             self.prediction.advance(dt)?;
         }
-        let s = &self.settings;
-        let kappa = [
-            s.torque.kappa,
-            s.joint_position.kappa,
-            s.joint_speed.kappa,
-            s.ee_linear.kappa,
-            s.ee_angular.kappa,
-            s.obstacles.kappa,
-            s.humans.kappa,
-            s.self_collision.kappa,
-        ];
         let mut report = DsmReport {
             delta: 0.0,
             class_delta: [f64::INFINITY; 9],
