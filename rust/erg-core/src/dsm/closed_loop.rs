@@ -1,3 +1,7 @@
+// Lane loops index several parallel arrays by the same lane: that is the point of the
+// layout, not an iterator in disguise.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{ErgError, Result};
@@ -25,12 +29,13 @@ const INCREMENTAL_ANGLE_MAX: f64 = 0.1;
 /// Every per-body quantity is an array over the bodies, so the per-body algebra
 /// (local and world axes, world inertias, gravity, the Newton–Euler body forces, the
 /// composite-inertia columns of the mass matrix) runs as straight-line loops over the
-/// lanes, which the compiler vectorizes. Only what is inherently sequential — the pose,
-/// velocity and acceleration recursions down the tree and the force and inertia sums up
-/// it, the Cholesky solve — walks the bodies one by one. Same algorithms as
-/// [`crate::algorithms`] (world frame at the origin, CRBA + Cholesky), same results to
-/// rounding; gravity cancels between the PD+g law and the dynamics, so the step only
-/// integrates `M q̈ = K_P (q_v − q) − K_D q̇ − C q̇`.
+/// lanes, which the compiler vectorizes (an AVX2 build is chosen at run time where the
+/// CPU has it). Only what is inherently sequential — the pose, velocity and acceleration
+/// recursions down the tree, the force and inertia sums up it, the `L D Lᵀ`
+/// factorisation and its solves — walks the bodies one by one. The algorithms are those
+/// of [`crate::algorithms`] (world frame at the origin, CRBA, Newton–Euler), with the
+/// same results to rounding (`tests/rollout.rs`); gravity cancels between the PD+g law
+/// and the dynamics, so a step only integrates `M q̈ = K_P (q_v − q) − K_D q̇ − C q̇`.
 ///
 /// Angles are carried as sine and cosine from sample to sample and rotated by each
 /// step's increment (a 13th-order series), which is exact to rounding and far cheaper
