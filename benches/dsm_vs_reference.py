@@ -37,7 +37,7 @@ def main() -> None:
     scene, _ = erg.scenes.benchmark_scene()
     q, dq, q_v = benchmark.benchmark_state(robot.q_min, robot.q_max)
     # The reference needs a numeric energy threshold; erg gets the same one.
-    base = erg.Config().updated({"terminal": {"energy_max": 2.0}})
+    base = erg.Config().updated({"terminal": {"energy_max": 2.0}, "prediction": {"mode": "exact"}})
     modes = {
         "exact": base,
         "fast": base.updated({"prediction": {"mode": "fast", "distance_stride": 10}}),
