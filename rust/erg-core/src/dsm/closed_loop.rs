@@ -117,6 +117,7 @@ pub(crate) struct ClosedLoop<const L: usize> {
     /// Whether the last factorisation succeeded.
     factored: bool,
     /// Whether the CPU runs the AVX2 build of the step (detected once, at construction).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     avx2: bool,
     /// `K_P (q_v − q) − K_D q̇ − C q̇`, then `q̈`.
     ddq: Lanes<L>,
