@@ -133,11 +133,13 @@ impl Dsm {
     /// * `record` - also store the predicted trajectory ([`Dsm::trajectory`]).
     ///
     /// # Performance
-    /// `N + 1` samples of forward kinematics, gravity and the end-effector twist, `N` of
-    /// RNEA, CRBA and a Cholesky solve, plus the distance classes. In exact mode a pair
-    /// is skipped only when a lower bound (carried from an epoch sample by lever arms,
-    /// then its bounding spheres) shows it cannot lower its class's running minimum,
-    /// which changes nothing. No allocation.
+    /// `N + 1` samples of the closed loop's structure-of-arrays dynamics (kinematics,
+    /// inertias, gravity, Newton–Euler, mass matrix and its `L D Lᵀ` factors, about
+    /// 0.4 µs for a Panda), plus the distance classes. In exact mode a pair is skipped
+    /// only when a lower bound (carried from an epoch sample by lever arms, then its
+    /// bounding spheres) shows it cannot lower its class's running minimum, which
+    /// changes nothing; fast mode checks every `stride` samples, and only the classes
+    /// that could limit Δ. No allocation.
     #[allow(clippy::too_many_arguments)]
     pub fn evaluate(
         &mut self,
