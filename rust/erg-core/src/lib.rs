@@ -1,7 +1,7 @@
 //! `erg-core`: the numerical core of the trajectory-based Explicit Reference Governor.
 //!
-//! Pure Rust, no Python: a robot [`Model`](model::Model) built from URDF, a
-//! [`Data`](model::Data) workspace that every algorithm writes into (Pinocchio's
+//! Pure Rust, no Python: a robot [`Model`] built from URDF, a
+//! [`Data`] workspace that every algorithm writes into (Pinocchio's
 //! model/data split), rigid-body kinematics and dynamics, collision geometry and the
 //! distance-to-constraint evaluation, and the dynamic-safety-margin rollout.
 //!
