@@ -16,16 +16,22 @@ use super::{forward_kinematics_impl, world_inertias_impl};
 /// spatial dot product per (joint, ancestor) pair. No allocation.
 pub fn mass_matrix<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> Result<&'a [f64]> {
     check_vector("q", q, model.nq())?;
-    forward_kinematics_impl(model, data, q);
-    world_inertias_impl(model, data);
-    composite_impl(model, data);
+    composite_at(model, data, q);
     crba_impl(model, data);
     Ok(&data.mass_matrix)
 }
 
+/// Forward kinematics at `q`, then the body and composite (subtree) inertias at the
+/// world origin: what every dynamics call starts from.
+pub(crate) fn composite_at(model: &Model, data: &mut Data, q: &[f64]) {
+    forward_kinematics_impl(model, data, q);
+    world_inertias_impl(model, data);
+    composite_impl(model, data);
+}
+
 /// Composite (subtree) inertias at the world origin into `data.composite`, after
 /// `world_inertias_impl`: shared by CRBA and the gravity torques.
-pub(crate) fn composite_impl(model: &Model, data: &mut Data) {
+fn composite_impl(model: &Model, data: &mut Data) {
     data.composite.copy_from_slice(&data.world_inertias);
     for i in (0..model.nq()).rev() {
         if let Some(p) = model.joints[i].parent {

@@ -1,10 +1,7 @@
 use crate::error::{check_vector, Result};
 use crate::model::{Data, Model};
 
-use super::{
-    cholesky_factor, cholesky_solve, composite_impl, crba_impl, forward_kinematics_impl, gravity_impl, rnea_impl,
-    world_inertias_impl,
-};
+use super::{cholesky_factor, cholesky_solve, composite_at, crba_impl, gravity_impl, rnea_impl};
 
 /// Forward dynamics `q̈ = M(q)⁻¹ (τ − C(q, q̇) q̇ − g(q))`.
 ///
@@ -27,9 +24,7 @@ pub fn forward_dynamics<'a>(
     check_vector("q", q, n)?;
     check_vector("dq", dq, n)?;
     check_vector("tau", tau, n)?;
-    forward_kinematics_impl(model, data, q);
-    world_inertias_impl(model, data);
-    composite_impl(model, data);
+    composite_at(model, data, q);
     gravity_impl(model, data);
     rnea_impl(model, data, dq, None);
     for i in 0..n {

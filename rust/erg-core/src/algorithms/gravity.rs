@@ -2,7 +2,7 @@ use crate::error::{check_vector, Result};
 use crate::model::{Data, Model};
 use crate::spatial::Force;
 
-use super::{composite_impl, forward_kinematics_impl, world_inertias_impl};
+use super::composite_at;
 
 /// Gravity torques `g(q)`.
 ///
@@ -17,9 +17,7 @@ use super::{composite_impl, forward_kinematics_impl, world_inertias_impl};
 /// dot product per joint. No allocation.
 pub fn gravity<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> Result<&'a [f64]> {
     check_vector("q", q, model.nq())?;
-    forward_kinematics_impl(model, data, q);
-    world_inertias_impl(model, data);
-    composite_impl(model, data);
+    composite_at(model, data, q);
     gravity_impl(model, data);
     Ok(&data.gravity)
 }

@@ -18,7 +18,7 @@ pub use gravity::gravity;
 pub use kinematics::{forward_kinematics, frame_jacobian, frame_placement, point_gradient};
 pub use rnea::{nonlinear_effects, rnea};
 
-pub(crate) use crba::{composite_impl, crba_impl};
+pub(crate) use crba::{composite_at, crba_impl};
 pub(crate) use gravity::gravity_impl;
 pub(crate) use kinematics::{forward_kinematics_impl, world_inertias_impl};
 pub(crate) use rnea::rnea_impl;

@@ -2,7 +2,7 @@ use crate::error::{check_vector, Result};
 use crate::model::{Data, Model};
 use crate::spatial::Motion;
 
-use super::{composite_impl, forward_kinematics_impl, gravity_impl, world_inertias_impl};
+use super::{composite_at, gravity_impl};
 
 /// Inverse dynamics by the recursive Newton–Euler algorithm:
 /// `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)`.
@@ -21,9 +21,7 @@ pub fn rnea<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &[f64], ddq: &
     check_vector("q", q, n)?;
     check_vector("dq", dq, n)?;
     check_vector("ddq", ddq, n)?;
-    forward_kinematics_impl(model, data, q);
-    world_inertias_impl(model, data);
-    composite_impl(model, data);
+    composite_at(model, data, q);
     gravity_impl(model, data);
     rnea_impl(model, data, dq, Some(ddq));
     Ok(&data.tau)
@@ -37,9 +35,7 @@ pub fn nonlinear_effects<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &
     let n = model.nq();
     check_vector("q", q, n)?;
     check_vector("dq", dq, n)?;
-    forward_kinematics_impl(model, data, q);
-    world_inertias_impl(model, data);
-    composite_impl(model, data);
+    composite_at(model, data, q);
     gravity_impl(model, data);
     rnea_impl(model, data, dq, None);
     data.nle.copy_from_slice(&data.tau);
