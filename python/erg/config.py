@@ -528,8 +528,18 @@ class EESpeedConfig(_Table):
             )
 
 
+class _DistanceClass(_Table):
+    """A distance class: gain κ, safety margin δ and the navigation field's influence
+    margin ζ > δ."""
+
+    _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "delta": _nonnegative, "zeta": _positive}
+
+    def _check(self) -> None:
+        self._zeta_above_delta()
+
+
 @dataclass
-class ObstaclesConfig(_Table):
+class ObstaclesConfig(_DistanceClass):
     """``[obstacles]``: signed distance robot–obstacle ≥ 0 (walls, spheres,
     cylinders, capsules, boxes).
 
@@ -539,11 +549,6 @@ class ObstaclesConfig(_Table):
     """
 
     _table: ClassVar[str] = "obstacles"
-    _checks: ClassVar[dict[str, Any]] = {
-        "kappa": _positive,
-        "delta": _nonnegative,
-        "zeta": _positive,
-    }
 
     # 0.1 m of clearance is comfortable for an arm link, and 10·0.1 = 1 rad/s.
     kappa: float = 10.0
@@ -553,23 +558,15 @@ class ObstaclesConfig(_Table):
     # steer around an obstacle without affecting free-space motion.
     zeta: float = 0.15
 
-    def _check(self) -> None:
-        self._zeta_above_delta()
-
 
 @dataclass
-class SelfCollisionConfig(_Table):
+class SelfCollisionConfig(_DistanceClass):
     """``[self_collision]``: signed distance between non-adjacent robot shapes ≥ 0.
 
     kappa: rad/(m·s), > 0.  delta: m, >= 0.  zeta: NF influence margin, m, > delta.
     """
 
     _table: ClassVar[str] = "self_collision"
-    _checks: ClassVar[dict[str, Any]] = {
-        "kappa": _positive,
-        "delta": _nonnegative,
-        "zeta": _positive,
-    }
 
     # Self distances are small by construction (links pass a few cm apart in
     # normal postures): a 5 cm margin is comfortable, and 20·0.05 = 1 rad/s.
@@ -580,12 +577,9 @@ class SelfCollisionConfig(_Table):
     # that ordinary folded postures are not pushed around.
     zeta: float = 0.05
 
-    def _check(self) -> None:
-        self._zeta_above_delta()
-
 
 @dataclass
-class HumansConfig(_Table):
+class HumansConfig(_DistanceClass):
     """``[humans]``: signed distance robot–human ≥ 0 (moving obstacles).
 
     kappa: rad/(m·s), > 0.  delta: m, >= 0.  zeta: NF influence margin, m, > delta.
@@ -596,12 +590,7 @@ class HumansConfig(_Table):
     """
 
     _table: ClassVar[str] = "humans"
-    _checks: ClassVar[dict[str, Any]] = {
-        "kappa": _positive,
-        "delta": _nonnegative,
-        "zeta": _positive,
-        "approach_speed": _nonnegative,
-    }
+    _checks: ClassVar[dict[str, Any]] = {**_DistanceClass._checks, "approach_speed": _nonnegative}
 
     # Deliberately slower near people than near static obstacles: Δ reaches
     # 1 rad/s only with ~0.33 m of clearance (3·0.33 ≈ 1 rad/s).
@@ -612,9 +601,6 @@ class HumansConfig(_Table):
     zeta: float = 0.3
     # 0: the seed's static assumption within a prediction (set 1.6 for ISO 13855).
     approach_speed: float = 0.0
-
-    def _check(self) -> None:
-        self._zeta_above_delta()
 
 
 @dataclass
