@@ -132,6 +132,16 @@ fn mul3(a: &[f64; 9], b: &[f64; 9]) -> [f64; 9] {
     })
 }
 
+/// The 3×3 (row-major) matrix `r` times `v`.
+#[inline(always)]
+fn rot_mul(r: &[f64; 9], v: [f64; 3]) -> [f64; 3] {
+    [
+        r[0] * v[0] + r[1] * v[1] + r[2] * v[2],
+        r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
+        r[6] * v[0] + r[7] * v[1] + r[8] * v[2],
+    ]
+}
+
 #[inline(always)]
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
@@ -314,6 +324,13 @@ impl<const L: usize> ClosedLoop<L> {
         Ok(s)
     }
 
+    /// Sine and cosine of every revolute angle from `q` itself.
+    fn exact_angles(&mut self) {
+        for l in 0..self.n {
+            (self.sin[l], self.cos[l]) = (self.revolute[l] * self.q[l]).sin_cos();
+        }
+    }
+
     /// World poses: the local joint transforms for all lanes at once, then the products
     /// down the tree.
     #[inline(always)]
@@ -336,12 +353,7 @@ impl<const L: usize> ClosedLoop<L> {
                 usize::MAX => (lr, lp),
                 pa => {
                     let (pr, pp) = (get(&self.rot, pa), get3(&self.pos, pa));
-                    let t = [
-                        pr[0] * lp[0] + pr[1] * lp[1] + pr[2] * lp[2],
-                        pr[3] * lp[0] + pr[4] * lp[1] + pr[5] * lp[2],
-                        pr[6] * lp[0] + pr[7] * lp[1] + pr[8] * lp[2],
-                    ];
-                    (mul3(&pr, &lr), add(t, pp))
+                    (mul3(&pr, &lr), add(rot_mul(&pr, lp), pp))
                 }
             };
             for k in 0..9 {
@@ -351,20 +363,14 @@ impl<const L: usize> ClosedLoop<L> {
         }
     }
 
-    /// Motion subspaces, world centres of mass and inertias, the composite inertias, the
-    /// gravity and PD+g torques and their margins.
+    /// Motion subspaces, world centres of mass and inertias, the composite inertias and
+    /// the gravity torques.
     #[inline(always)]
     fn inertias(&mut self) {
         for l in 0..L {
             let r = get(&self.rot, l);
             let p = get3(&self.pos, l);
-            let rv = |v: [f64; 3]| {
-                [
-                    r[0] * v[0] + r[1] * v[1] + r[2] * v[2],
-                    r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
-                    r[6] * v[0] + r[7] * v[1] + r[8] * v[2],
-                ]
-            };
+            let rv = |v: [f64; 3]| rot_mul(&r, v);
             let w = rv(get3(&self.axis, l));
             let rev = self.revolute[l];
             // Revolute: the body point at the origin moves with ω × (0 − p) = p × ω.
@@ -425,6 +431,11 @@ impl<const L: usize> ClosedLoop<L> {
             let f_ang = cross(get3(&self.c_h, l), up);
             self.gravity[l] = dot(get3(&self.s_lin, l), f_lin) + dot(get3(&self.s_ang, l), f_ang);
         }
+    }
+
+    /// The PD+g torques and the margins of [`Prediction::margins`].
+    #[inline(always)]
+    fn torques(&mut self) {
         let mut m = [[0.0; L]; 3];
         for l in 0..L {
             let (q, dq) = (self.q[l], self.dq[l]);
@@ -631,11 +642,7 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
         self.q[..self.n].copy_from_slice(q);
         self.dq[..self.n].copy_from_slice(dq);
         self.q_v[..self.n].copy_from_slice(q_v);
-        for l in 0..self.n {
-            let (s, c) = (self.revolute[l] * q[l]).sin_cos();
-            self.sin[l] = s;
-            self.cos[l] = c;
-        }
+        self.exact_angles();
     }
 
     fn sample(&mut self) {
@@ -654,12 +661,7 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
     }
 
     fn point_velocity(&self, b: usize, point: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-        let r = get(&self.rot, b);
-        let p = [
-            r[0] * point.x + r[1] * point.y + r[2] * point.z,
-            r[3] * point.x + r[4] * point.y + r[5] * point.z,
-            r[6] * point.x + r[7] * point.y + r[8] * point.z,
-        ];
+        let p = rot_mul(&get(&self.rot, b), (*point).into());
         let (v, w) = (get3(&self.v_lin, b), get3(&self.v_ang, b));
         // The body point at x moves with v_O + ω × x.
         (Vector3::from(add(v, cross(w, add(p, get3(&self.pos, b))))), Vector3::from(w))
@@ -716,6 +718,7 @@ impl<const L: usize> ClosedLoop<L> {
     fn sample_lanes(&mut self) {
         self.kinematics();
         self.inertias();
+        self.torques();
         self.newton_euler();
         self.mass_matrix();
         self.factored = self.factorize();
@@ -746,11 +749,7 @@ impl<const L: usize> ClosedLoop<L> {
             }
         } else {
             // Also a NaN step (a diverged prediction): the state carries the NaN on.
-            for l in 0..self.n {
-                let (s, c) = (self.revolute[l] * self.q[l]).sin_cos();
-                self.sin[l] = s;
-                self.cos[l] = c;
-            }
+            self.exact_angles();
         }
         Ok(())
     }
