@@ -7,7 +7,7 @@ use std::path::Path;
 
 use erg_core::algorithms::forward_kinematics;
 use erg_core::geometry::{
-    distances, min_distances, Core, DistanceWorkspace, Group, PairKind, PerClass, RobotGeometry, Scene as CoreScene,
+    distances, min_distances, Core, DistanceWorkspace, PairKind, PerClass, RobotGeometry, Scene as CoreScene,
 };
 use erg_core::{Data, Model};
 use numpy::{PyArray1, PyArray2};
@@ -123,11 +123,7 @@ impl RobotParts<'_> {
         let mut min = f64::INFINITY;
         for (k, (p, r)) in ws.pairs().iter().zip(ws.results()).enumerate() {
             min = min.min(r.distance);
-            let c = match p.kind {
-                PairKind::Obstacle { group: Group::Obstacle, .. } => 0,
-                PairKind::Obstacle { group: Group::Human, .. } => 1,
-                PairKind::SelfCollision { .. } => 2,
-            };
+            let c = p.kind.class();
             if r.distance < zeta[c] {
                 class.push(c as i64);
                 distance.push(r.distance);

@@ -1,6 +1,6 @@
 use super::lever::shape_lever_arms;
 use crate::error::Result;
-use crate::geometry::{DistanceWorkspace, Group, MinPair, PairKind, PerClass, RobotGeometry, Scene};
+use crate::geometry::{DistanceWorkspace, MinPair, PairKind, PerClass, RobotGeometry, Scene};
 use crate::model::{Data, Model};
 
 /// Absorbs rounding in the carried bounds (m): the closed-form distances are exact to
@@ -122,7 +122,7 @@ impl PairScreen {
                 }
             })
             .collect();
-        self.class = pairs.iter().map(|p| class_index(&p.kind)).collect();
+        self.class = pairs.iter().map(|p| p.kind.class() as u8).collect();
         self.speed = vec![0.0; pairs.len()];
         self.bound = vec![0.0; pairs.len()];
         self.key = vec![0.0; pairs.len()];
@@ -273,15 +273,6 @@ fn insertion_sort(order: &mut [usize], key: &[f64]) {
             j -= 1;
         }
         order[j] = p;
-    }
-}
-
-/// The class of a pair, as an index into [`PairScreen`]'s per-class arrays.
-fn class_index(kind: &PairKind) -> u8 {
-    match kind {
-        PairKind::Obstacle { group: Group::Obstacle, .. } => 0,
-        PairKind::Obstacle { group: Group::Human, .. } => 1,
-        PairKind::SelfCollision { .. } => 2,
     }
 }
 

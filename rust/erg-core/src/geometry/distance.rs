@@ -58,6 +58,19 @@ impl From<PairContact> for PairDistance {
     }
 }
 
+impl PairKind {
+    /// The pair's margin class as an index in [`PerClass`] order: 0 obstacles, 1 humans,
+    /// 2 self-collision.
+    #[inline]
+    pub fn class(&self) -> usize {
+        match self {
+            PairKind::Obstacle { group: Group::Obstacle, .. } => 0,
+            PairKind::Obstacle { group: Group::Human, .. } => 1,
+            PairKind::SelfCollision { .. } => 2,
+        }
+    }
+}
+
 /// One value per margin class.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PerClass<T> {
