@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod algorithms;
+mod cpu;
 pub mod dsm;
 pub mod error;
 pub mod geometry;

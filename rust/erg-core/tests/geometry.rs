@@ -60,7 +60,7 @@ fn gradients_match_finite_differences_and_fast_path_matches_full() {
     forward_kinematics(&model, &mut data, &q0).unwrap();
     distances(&model, &data, &g, &scene, &mut ws).unwrap();
     let base: Vec<f64> = ws.results().iter().map(|r| r.distance).collect();
-    let grads = ws.gradients().to_vec();
+    let grads: Vec<f64> = (0..base.len()).flat_map(|k| ws.gradient(k).to_vec()).collect();
     let h = 1e-6;
     for j in 0..7 {
         let mut fd = [vec![], vec![]];
@@ -227,11 +227,11 @@ fn gradients_match_the_point_jacobians_on_the_benchmark_scene() {
         distances(&model, &data, &g, &scene, &mut ws).unwrap();
         for (k, (pair, r)) in ws.pairs().iter().zip(ws.results()).enumerate() {
             let mut want = vec![0.0; 7];
-            point_gradient(&model, &data, g.shapes[pair.shape].body, &r.point_robot, &r.normal, 1.0, &mut want);
+            point_gradient(&model, &data, g.shapes[pair.shape].body, &r.point_a, &r.normal, 1.0, &mut want);
             if let PairKind::SelfCollision { other } = pair.kind {
-                point_gradient(&model, &data, g.shapes[other].body, &r.point_other, &r.normal, -1.0, &mut want);
+                point_gradient(&model, &data, g.shapes[other].body, &r.point_b, &r.normal, -1.0, &mut want);
             }
-            let got = &ws.gradients()[k * 7..(k + 1) * 7];
+            let got = ws.gradient(k);
             for (x, y) in got.iter().zip(&want) {
                 assert!((x - y).abs() < 1e-13, "trial {trial} pair {k}: {got:?} vs {want:?}");
             }

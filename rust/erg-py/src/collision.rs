@@ -97,10 +97,11 @@ impl RobotParts<'_> {
         out.set_item("link", pairs.iter().map(|p| g.shapes[p.shape].link.clone()).collect::<Vec<_>>())?;
         out.set_item("other", PyArray1::from_vec(py, other))?;
         out.set_item("distance", to_array1(py, &res.iter().map(|r| r.distance).collect::<Vec<_>>()))?;
-        out.set_item("point_robot", to_array2(py, &flat(&|k| res[k].point_robot.into()), res.len(), 3))?;
-        out.set_item("point_other", to_array2(py, &flat(&|k| res[k].point_other.into()), res.len(), 3))?;
+        out.set_item("point_robot", to_array2(py, &flat(&|k| res[k].point_a.into()), res.len(), 3))?;
+        out.set_item("point_other", to_array2(py, &flat(&|k| res[k].point_b.into()), res.len(), 3))?;
         out.set_item("normal", to_array2(py, &flat(&|k| res[k].normal.into()), res.len(), 3))?;
-        out.set_item("gradient", to_array2(py, ws.gradients(), res.len(), nq))?;
+        let gradient: Vec<f64> = (0..res.len()).flat_map(|k| ws.gradient(k).iter().copied()).collect();
+        out.set_item("gradient", to_array2(py, &gradient, res.len(), nq))?;
         Ok(out)
     }
 
@@ -127,7 +128,7 @@ impl RobotParts<'_> {
             if r.distance < zeta[c] {
                 class.push(c as i64);
                 distance.push(r.distance);
-                gradient.extend_from_slice(&ws.gradients()[k * nq..(k + 1) * nq]);
+                gradient.extend_from_slice(ws.gradient(k));
             }
         }
         let m = class.len();

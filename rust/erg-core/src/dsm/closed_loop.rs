@@ -207,18 +207,6 @@ fn sin_cos_small(d: f64) -> (f64, f64) {
     (s, c)
 }
 
-/// Whether this CPU has AVX2 and FMA (x86-64 only; the portable build runs elsewhere).
-fn avx2_detected() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
 impl<const L: usize> ClosedLoop<L> {
     /// The closed loop of `model` under the gains `kp`, `kd` (dimension `nq` each).
     ///
@@ -278,7 +266,7 @@ impl<const L: usize> ClosedLoop<L> {
             unit: [[0.0; L]; L],
             inv_diag: [1.0; L],
             factored: false,
-            avx2: avx2_detected(),
+            avx2: crate::cpu::avx2_fma(),
             ddq: [0.0; L],
         };
         for l in 0..L {

@@ -14,7 +14,10 @@ use super::segment::{segment_parameters, SquaredLength};
 const WARM_UP_ORIENTATIONS: usize = 24;
 
 /// The result of one distance query between a solid `a` and another solid `b`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// In [`distances`](super::distances), `a` is the pair's robot shape and `b` the
+/// obstacle or the other robot shape.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PairContact {
     /// Signed distance (m), negative when the solids overlap (minus the penetration depth).
     pub distance: f64,
@@ -27,15 +30,13 @@ pub struct PairContact {
 }
 
 impl PairContact {
-    /// From the closest points of the two cores and the dilation radii.
+    /// Writes the contact of the closest points of the two cores and the dilation radii.
     #[inline(always)]
-    fn from_cores(core_a: Vector3<f64>, core_b: Vector3<f64>, core_distance: f64, normal: Vector3<f64>, ra: f64, rb: f64) -> Self {
-        PairContact {
-            distance: core_distance - ra - rb,
-            point_a: core_a - normal * ra,
-            point_b: core_b + normal * rb,
-            normal,
-        }
+    fn write_cores(out: &mut Self, core_a: Vector3<f64>, core_b: Vector3<f64>, core_distance: f64, normal: Vector3<f64>, ra: f64, rb: f64) {
+        out.distance = core_distance - ra - rb;
+        out.point_a = core_a - normal * ra;
+        out.point_b = core_b + normal * rb;
+        out.normal = normal;
     }
 }
 
@@ -99,27 +100,39 @@ impl ConvexSolver {
     /// GJK on the cores (EPA when they overlap), then the radii are subtracted.
     #[inline(always)]
     pub fn rounded(&mut self, a: &Rounded, b: &Rounded) -> PairContact {
-        self.rounded_with_lengths(a, a.core.squared_length(), b, b.core.squared_length())
+        let mut out = PairContact::default();
+        self.rounded_into(a, a.core.squared_length(), b, b.core.squared_length(), &mut out);
+        out
     }
 
-    /// [`rounded`](ConvexSolver::rounded) with the squared lengths of segment cores
-    /// given (cached by the caller; ignored for other cores).
+    /// [`rounded`](ConvexSolver::rounded) into `out`, with the squared lengths of
+    /// segment cores given (cached by the caller; ignored for other cores).
+    ///
+    /// # Performance
+    /// Every path stores its fields straight into `out`: a returned value would meet
+    /// the other paths' in a stack temporary and be copied, with partial-width loads
+    /// that stall store forwarding (a quarter of [`distances`](super::distances)).
     #[inline(always)]
-    pub(crate) fn rounded_with_lengths(&mut self, a: &Rounded, la: SquaredLength, b: &Rounded, lb: SquaredLength) -> PairContact {
+    pub(crate) fn rounded_into(&mut self, a: &Rounded, la: SquaredLength, b: &Rounded, lb: SquaredLength, out: &mut PairContact) {
         let (ra, rb) = (a.radius, b.radius);
-        let separated = match (&a.core, &b.core) {
-            (Core::Segment(sa), Core::Segment(sb)) => return capsule_capsule((sa, la, ra), (sb, lb, rb)),
-            (Core::Segment(sa), cb) => segment_core(sa, cb).map(|(pa, pb, d, n)| PairContact::from_cores(pa, pb, d, n, ra, rb)),
-            (ca, Core::Segment(sb)) => segment_core(sb, ca).map(|(pb, pa, d, n)| PairContact::from_cores(pa, pb, d, -n, ra, rb)),
-            _ => None,
-        };
-        separated.unwrap_or_else(|| self.gjk(a, b))
+        match (&a.core, &b.core) {
+            (Core::Segment(sa), Core::Segment(sb)) => capsule_capsule((sa, la, ra), (sb, lb, rb), out),
+            (Core::Segment(sa), cb) => match segment_core(sa, cb) {
+                Some((pa, pb, d, n)) => PairContact::write_cores(out, pa, pb, d, n, ra, rb),
+                None => self.gjk(a, b, out),
+            },
+            (ca, Core::Segment(sb)) => match segment_core(sb, ca) {
+                Some((pb, pa, d, n)) => PairContact::write_cores(out, pa, pb, d, -n, ra, rb),
+                None => self.gjk(a, b, out),
+            },
+            _ => self.gjk(a, b, out),
+        }
     }
 
     /// Out of line: GJK and EPA are large, and inlined they would crowd the
     /// closed-form paths of [`rounded`](ConvexSolver::rounded) with their registers.
     #[inline(never)]
-    fn gjk(&mut self, a: &Rounded, b: &Rounded) -> PairContact {
+    fn gjk(&mut self, a: &Rounded, b: &Rounded, out: &mut PairContact) {
         let (pos1, g1) = a.core.support_map();
         let (pos2, g2) = b.core.support_map();
         let pos12 = pos1.inv_mul(&pos2);
@@ -137,7 +150,7 @@ impl ConvexSolver {
                 // Frame of `a`; n1 points out of `a`, towards `b`.
                 let core_distance = (p2_1 - p1).dot(&n1);
                 let normal = -(pos1 * n1.into_inner());
-                PairContact::from_cores((pos1 * p1).coords, (pos1 * p2_1).coords, core_distance, normal, a.radius, b.radius)
+                PairContact::write_cores(out, (pos1 * p1).coords, (pos1 * p2_1).coords, core_distance, normal, a.radius, b.radius)
             }
             // GJK or EPA gave up (100 iterations, degenerate simplex): fall back on the
             // bounding spheres, a lower bound on the distance, so the answer stays safe.
@@ -145,19 +158,22 @@ impl ConvexSolver {
                 let (sa, sb) = (a.bounding_sphere(), b.bounding_sphere());
                 let d = sa.center - sb.center;
                 let normal = Unit::try_new(d, 1e-12).map_or(Vector3::x(), |u| u.into_inner());
-                PairContact::from_cores(sa.center, sb.center, d.norm(), normal, sa.radius, sb.radius)
+                PairContact::write_cores(out, sa.center, sb.center, d.norm(), normal, sa.radius, sb.radius)
             }
         }
     }
 }
 
 /// Signed distance from a rounded solid `a` to a half-space `b` (closed form: the
-/// support point of `a` towards the forbidden side).
+/// support point of `a` towards the forbidden side), written into `out`.
 #[inline(always)]
-pub fn rounded_halfspace(a: &Rounded, b: &HalfSpace) -> PairContact {
+pub fn rounded_halfspace(a: &Rounded, b: &HalfSpace, out: &mut PairContact) {
     let pa = a.support_point(&b.normal);
     let distance = b.offset - b.normal.dot(&pa);
-    PairContact { distance, point_a: pa, point_b: pa + b.normal * distance, normal: -b.normal }
+    out.distance = distance;
+    out.point_a = pa;
+    out.point_b = pa + b.normal * distance;
+    out.normal = -b.normal;
 }
 
 /// Signed distance between two capsules (or spheres): the closest points of the core
@@ -167,7 +183,7 @@ pub fn rounded_halfspace(a: &Rounded, b: &HalfSpace) -> PairContact {
 /// Closed form: the segment parameters, one square root and two divisions (one with
 /// the lengths given).
 #[inline(always)]
-fn capsule_capsule((sa, la, ra): (&Segment, SquaredLength, f64), (sb, lb, rb): (&Segment, SquaredLength, f64)) -> PairContact {
+fn capsule_capsule((sa, la, ra): (&Segment, SquaredLength, f64), (sb, lb, rb): (&Segment, SquaredLength, f64), out: &mut PairContact) {
     let (da, db) = (sa.b - sa.a, sb.b - sb.a);
     let (s, t) = segment_parameters(&sa.a.coords, &da, la, &sb.a.coords, &db, lb);
     let (ca, cb) = (sa.a.coords + da * s, sb.a.coords + db * t);
@@ -175,10 +191,10 @@ fn capsule_capsule((sa, la, ra): (&Segment, SquaredLength, f64), (sb, lb, rb): (
     let dist2 = d.norm_squared();
     if dist2 > 1e-24 {
         let dist = dist2.sqrt();
-        PairContact::from_cores(ca, cb, dist, d * (1.0 / dist), ra, rb)
+        PairContact::write_cores(out, ca, cb, dist, d * (1.0 / dist), ra, rb)
     } else {
         // The cores touch: any direction separates; prefer one normal to both.
-        PairContact::from_cores(ca, cb, dist2.sqrt(), fallback_normal(&da, &db), ra, rb)
+        PairContact::write_cores(out, ca, cb, dist2.sqrt(), fallback_normal(&da, &db), ra, rb)
     }
 }
 

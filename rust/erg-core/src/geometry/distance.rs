@@ -3,7 +3,7 @@
 use nalgebra::Vector3;
 
 use super::contact::{rounded_halfspace, ConvexSolver, PairContact};
-use super::gradient::{wrench, JointPaths};
+use super::gradient::{wrench, Block, JointColumns, LANES};
 use super::primitive::{BoundingSphere, Rounded};
 use super::robot::{place_shapes, RobotGeometry};
 use super::scene::{Group, ObstacleId, Scene, Solid};
@@ -37,25 +37,6 @@ pub struct Pair {
     pub shape: usize,
     /// The other side.
     pub kind: PairKind,
-}
-
-/// Signed distance, witness points and normal of one pair.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PairDistance {
-    /// Signed distance (m), negative when penetrating.
-    pub distance: f64,
-    /// Witness point on the robot shape (world, m).
-    pub point_robot: Vector3<f64>,
-    /// Witness point on the obstacle or the other robot shape (world, m).
-    pub point_other: Vector3<f64>,
-    /// Unit normal from the other object towards the robot shape.
-    pub normal: Vector3<f64>,
-}
-
-impl From<PairContact> for PairDistance {
-    fn from(c: PairContact) -> Self {
-        PairDistance { distance: c.distance, point_robot: c.point_a, point_other: c.point_b, normal: c.normal }
-    }
 }
 
 impl PairKind {
@@ -129,12 +110,16 @@ pub struct DistanceWorkspace {
     placed_at: Vec<u64>,
     configuration: u64,
     pairs: Vec<Pair>,
-    /// Per pair, the bodies of its robot shapes (the second for self pairs only).
-    pair_bodies: Vec<[Option<usize>; 2]>,
-    results: Vec<PairDistance>,
-    gradients: Vec<f64>,
-    paths: JointPaths,
+    /// Per pair, the [`JointColumns`] mask indices of the bodies of its robot shapes
+    /// (the second used by self pairs only).
+    pair_masks: Vec<[usize; 2]>,
+    results: Vec<PairContact>,
+    /// Per pair, [`JointColumns::blocks`] blocks of its gradient (padding lanes zero).
+    gradients: Vec<Block>,
+    columns: JointColumns,
     solver: ConvexSolver,
+    /// Whether the gradients run in the AVX2/FMA build (detected once).
+    avx2: bool,
 }
 
 impl DistanceWorkspace {
@@ -152,11 +137,12 @@ impl DistanceWorkspace {
             placed_at: vec![0; n],
             configuration: 0,
             pairs: Vec::new(),
-            pair_bodies: Vec::new(),
+            pair_masks: Vec::new(),
             results: Vec::new(),
             gradients: Vec::new(),
-            paths: JointPaths::new(model),
+            columns: JointColumns::new(model),
             solver: ConvexSolver::new(),
+            avx2: crate::cpu::avx2_fma(),
         }
     }
 
@@ -183,15 +169,14 @@ impl DistanceWorkspace {
             );
         }
         pairs.extend(geometry.self_pairs.iter().map(|&(a, b)| Pair { shape: a, kind: PairKind::SelfCollision { other: b } }));
-        let zero = PairDistance { distance: 0.0, point_robot: Vector3::zeros(), point_other: Vector3::zeros(), normal: Vector3::zeros() };
-        self.results = vec![zero; pairs.len()];
-        self.gradients = vec![0.0; pairs.len() * self.nq];
-        let body = |s: usize| geometry.shapes[s].body;
-        self.pair_bodies = pairs
+        self.results = vec![PairContact::default(); pairs.len()];
+        self.gradients = vec![[0.0; LANES]; pairs.len() * self.columns.blocks()];
+        let mask = |s: usize| JointColumns::mask_index(geometry.shapes[s].body);
+        self.pair_masks = pairs
             .iter()
             .map(|p| match p.kind {
-                PairKind::Obstacle { .. } => [body(p.shape), None],
-                PairKind::SelfCollision { other } => [body(p.shape), body(other)],
+                PairKind::Obstacle { .. } => [mask(p.shape), 0],
+                PairKind::SelfCollision { other } => [mask(p.shape), mask(other)],
             })
             .collect();
         self.pairs = pairs;
@@ -204,14 +189,19 @@ impl DistanceWorkspace {
         &self.pairs
     }
 
-    /// The results of the last [`distances`], one per pair.
-    pub fn results(&self) -> &[PairDistance] {
+    /// The results of the last [`distances`], one per pair: `point_a` on the pair's
+    /// robot shape, `point_b` on the other side, the normal towards the robot shape.
+    pub fn results(&self) -> &[PairContact] {
         &self.results
     }
 
-    /// The gradients `∂distance/∂q` of the last [`distances`], pairs × `nq`, row-major.
-    pub fn gradients(&self) -> &[f64] {
-        &self.gradients
+    /// The gradient `∂distance/∂q` (`nq`) of pair `k` in the last [`distances`].
+    ///
+    /// # Panics
+    /// If `k` is not below the number of [`pairs`](DistanceWorkspace::pairs).
+    pub fn gradient(&self, k: usize) -> &[f64] {
+        let blocks = self.columns.blocks();
+        &self.gradients[k * blocks..(k + 1) * blocks].as_flattened()[..self.nq]
     }
 
     /// The robot shapes placed in the world by the last evaluation (after a DSM
@@ -299,22 +289,24 @@ impl DistanceWorkspace {
     #[inline]
     pub fn pair_value(&mut self, scene: &Scene, k: usize, t: f64) -> f64 {
         let pair = self.pairs[k];
-        contact(&mut self.solver, &self.placed, &self.lengths, scene, &pair).distance - pair_speed(scene, &pair) * t
+        let mut c = PairContact::default();
+        contact(&mut self.solver, &self.placed, &self.lengths, scene, &pair, &mut c);
+        c.distance - pair_speed(scene, &pair) * t
     }
 }
 
-/// The contact of `pair` for the robot shapes `placed`.
+/// Writes the contact of `pair` for the robot shapes `placed` into `out`.
 // Always inlined: with two callers (distances, pair_value) the compiler would keep it
 // out of line, and its result would go through memory on every pair.
 #[inline(always)]
-fn contact(solver: &mut ConvexSolver, placed: &[Rounded], lengths: &[SquaredLength], scene: &Scene, pair: &Pair) -> PairContact {
+fn contact(solver: &mut ConvexSolver, placed: &[Rounded], lengths: &[SquaredLength], scene: &Scene, pair: &Pair, out: &mut PairContact) {
     let (a, la) = (&placed[pair.shape], lengths[pair.shape]);
     match pair.kind {
         PairKind::Obstacle { index, .. } => match &scene.obstacles()[index].solid {
-            Solid::HalfSpace(h) => rounded_halfspace(a, h),
-            Solid::Rounded(r, _, lr) => solver.rounded_with_lengths(a, la, r, *lr),
+            Solid::HalfSpace(h) => rounded_halfspace(a, h, out),
+            Solid::Rounded(r, _, lr) => solver.rounded_into(a, la, r, *lr, out),
         },
-        PairKind::SelfCollision { other } => solver.rounded_with_lengths(a, la, &placed[other], lengths[other]),
+        PairKind::SelfCollision { other } => solver.rounded_into(a, la, &placed[other], lengths[other], out),
     }
 }
 
@@ -335,33 +327,53 @@ fn pair_speed(scene: &Scene, pair: &Pair) -> f64 {
 ///
 /// # Returns
 /// Nothing: results in [`DistanceWorkspace::results`] and
-/// [`DistanceWorkspace::gradients`], in the order of [`DistanceWorkspace::pairs`].
+/// [`DistanceWorkspace::gradient`], in the order of [`DistanceWorkspace::pairs`].
 ///
 /// # Performance
 /// No allocation once the workspace is synchronised with the scene's layout.
 /// Closed form for sphere, capsule and wall pairs, a 1-D minimisation (usually one
 /// projection) for a capsule against a cylinder or box, GJK (EPA inside) otherwise.
-/// The gradient is one 6-term dot product per joint moving the pair's shapes, written
-/// into the row's fixed support pattern (no zero fill).
+/// The gradient rows are computed for all joints a block of four at a time (masked to
+/// the joints moving the pair's shapes), in an AVX2/FMA build where the CPU has it.
 pub fn distances(model: &Model, data: &Data, geometry: &RobotGeometry, scene: &Scene, ws: &mut DistanceWorkspace) -> Result<()> {
     ws.sync(model, geometry, scene)?;
     place_shapes(geometry, &data.body_poses, &mut ws.placed);
-    ws.paths.update(data);
-    let DistanceWorkspace { nq, pairs, pair_bodies, results, gradients, paths, placed, lengths, solver, .. } = ws;
+    ws.columns.update(data);
+    let DistanceWorkspace { pairs, results, placed, lengths, solver, .. } = ws;
     // Contacts first, gradients second: each loop stays small, and the gradients'
-    // independent dot products are not queued behind the contacts' divisions.
+    // independent multiply-adds are not queued behind the contacts' divisions.
     for (pair, result) in pairs.iter().zip(results.iter_mut()) {
-        *result = contact(solver, placed, lengths, scene, pair).into();
+        contact(solver, placed, lengths, scene, pair, result);
     }
-    let rows = gradients.chunks_exact_mut(*nq);
-    for (((pair, [body_a, body_b]), r), row) in pairs.iter().zip(pair_bodies.iter()).zip(results.iter()).zip(rows) {
-        let wa = wrench(&r.point_robot, &r.normal);
+    #[cfg(target_arch = "x86_64")]
+    if ws.avx2 {
+        // SAFETY: the CPU was found to support AVX2 and FMA in `DistanceWorkspace::new`.
+        unsafe { gradients_avx2(ws) };
+        return Ok(());
+    }
+    gradients::<false>(ws);
+    Ok(())
+}
+
+/// The gradient pass of [`distances`], compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn gradients_avx2(ws: &mut DistanceWorkspace) {
+    gradients::<true>(ws);
+}
+
+/// The gradient of every pair from its witness point(s) and normal in `ws.results`.
+#[inline(always)]
+fn gradients<const FMA: bool>(ws: &mut DistanceWorkspace) {
+    let DistanceWorkspace { pairs, pair_masks, results, gradients, columns, .. } = ws;
+    let rows = gradients.chunks_exact_mut(columns.blocks());
+    for (((pair, [ma, mb]), r), row) in pairs.iter().zip(pair_masks.iter()).zip(results.iter()).zip(rows) {
+        let wa = wrench(&r.point_a, &r.normal);
         match pair.kind {
-            PairKind::Obstacle { .. } => paths.point_gradient(*body_a, &wa, row),
-            PairKind::SelfCollision { .. } => paths.pair_gradient((*body_a, &wa), (*body_b, &wrench(&r.point_other, &r.normal)), row),
+            PairKind::Obstacle { .. } => columns.point_gradient::<FMA>(*ma, &wa, row),
+            PairKind::SelfCollision { .. } => columns.pair_gradient::<FMA>((*ma, &wa), (*mb, &wrench(&r.point_b, &r.normal)), row),
         }
     }
-    Ok(())
 }
 
 /// The DSM's fast path: per class, the minimum over pairs of `distance − speed · t`
@@ -411,4 +423,63 @@ pub fn min_distances(
         }
     }
     Ok(best)
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+
+    use super::*;
+    use crate::algorithms::forward_kinematics;
+    use crate::geometry::{Group, ObstacleShape};
+
+    /// Five joints (two gradient blocks, three padding lanes), a shape on every link.
+    const ARM: &str = r#"<robot name="arm">
+      <link name="base"><collision><geometry><box size="0.3 0.3 0.1"/></geometry></collision></link>
+      <link name="a"><collision><origin xyz="0 0 0.15"/><geometry><cylinder radius="0.06" length="0.3"/></geometry></collision></link>
+      <link name="b"><collision><geometry><sphere radius="0.07"/></geometry></collision></link>
+      <link name="c"><collision><origin xyz="0.15 0 0" rpy="0 1.5707963 0"/><geometry><cylinder radius="0.05" length="0.3"/></geometry></collision></link>
+      <link name="d"><collision><geometry><sphere radius="0.05"/></geometry></collision></link>
+      <link name="e"><collision><geometry><box size="0.08 0.1 0.12"/></geometry></collision></link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0 0.05"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 0.35"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="j3" type="prismatic"><parent link="b"/><child link="c"/><origin xyz="0 0 0.05"/><axis xyz="1 0 0"/><limit lower="-0.2" upper="0.2" effort="1" velocity="1"/></joint>
+      <joint name="j4" type="revolute"><parent link="c"/><child link="d"/><origin xyz="0.35 0 0"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="j5" type="revolute"><parent link="d"/><child link="e"/><origin xyz="0 0 -0.15"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+    </robot>"#;
+
+    #[test]
+    fn portable_and_avx2_gradients_agree() {
+        let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
+        let geometry = RobotGeometry::new(&model, None).unwrap();
+        let mut scene = Scene::new();
+        let v = Vector3::new;
+        let wall = ObstacleShape::Wall { normal: v(0.0, 0.0, 1.0), offset: -0.01 };
+        let sphere = ObstacleShape::Sphere { center: v(0.5, 0.2, 0.4), radius: 0.1 };
+        let capsule = ObstacleShape::Capsule { p0: v(-0.3, 0.4, 0.0), p1: v(-0.2, 0.3, 0.8), radius: 0.08 };
+        let cylinder = ObstacleShape::Cylinder { p0: v(0.3, -0.4, 0.0), p1: v(0.3, -0.4, 0.7), radius: 0.1 };
+        for shape in [wall, sphere, capsule, cylinder] {
+            scene.add(shape, 0.0, vec![], Group::Obstacle).unwrap();
+        }
+        let mut data = Data::new(&model);
+        let mut portable = DistanceWorkspace::new(&model, &geometry);
+        let mut simd = portable.clone();
+        portable.avx2 = false;
+        forward_kinematics(&model, &mut data, &[0.4, 0.9, 0.1, -1.2, 0.7]).unwrap();
+        for ws in [&mut portable, &mut simd] {
+            distances(&model, &data, &geometry, &scene, ws).unwrap();
+        }
+        let kinds = |ws: &DistanceWorkspace| ws.pairs().iter().filter(|p| matches!(p.kind, PairKind::SelfCollision { .. })).count();
+        assert!(kinds(&portable) > 0 && kinds(&portable) < portable.pairs().len(), "both pair kinds are exercised");
+        let mut moving = 0;
+        for k in 0..portable.pairs().len() {
+            let (a, b) = (portable.gradient(k), simd.gradient(k));
+            assert_eq!(a.len(), model.nq());
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() <= 1e-14 * (1.0 + y.abs()), "pair {k}: {x} vs {y}");
+            }
+            moving += usize::from(a.iter().any(|g| g.abs() > 1e-3));
+        }
+        assert!(moving > portable.pairs().len() / 2, "most pairs have a non-zero gradient");
+    }
 }

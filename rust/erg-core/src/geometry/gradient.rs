@@ -4,84 +4,113 @@ use nalgebra::Vector3;
 
 use crate::model::{Data, Model};
 
-/// One joint of a body's root path: its world-frame motion subspace
-/// `(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)` and its index. Aligned so that the
-/// subspace loads as three aligned SIMD pairs.
-#[derive(Debug, Clone, Copy)]
-#[repr(C, align(16))]
-struct PathJoint {
-    subspace: [f64; 6],
-    joint: usize,
-}
+/// Joints per block: one AVX2 register of `f64`.
+pub(crate) const LANES: usize = 4;
 
-/// For every body, the motion subspaces of the joints that move it (its root path,
-/// root first), copied once per configuration into one contiguous array, so that a
-/// pair's gradient streams through them without a gather.
+/// A block of [`LANES`] consecutive joints.
+pub(crate) type Block = [f64; LANES];
+
+/// The world-frame motion subspaces of all joints, stored by component over blocks of
+/// [`LANES`] joints, and for every body a bit mask of the joints that move it.
+///
+/// With these, a gradient row is computed for all joints at once, a block at a time
+/// (`Σ_c S_c w_c`, masked), instead of one joint of a root path at a time: straight-line
+/// lane arithmetic that vectorizes, and no per-joint index or branch.
 #[derive(Debug, Clone)]
-pub(crate) struct JointPaths {
-    joints: Vec<PathJoint>,
-    /// Body `b`'s path is `joints[start[b]..start[b + 1]]`.
-    start: Vec<usize>,
+pub(crate) struct JointColumns {
+    /// Blocks per row: `⌈nq / LANES⌉`.
+    blocks: usize,
+    /// `subspace[k][c][l]`: component `c` of `(lin.x, lin.y, lin.z, ang.x, ang.y,
+    /// ang.z)` of joint `LANES·k + l` (0 for the padding joints).
+    subspace: Vec<[Block; 6]>,
+    /// `masks[m · blocks + k]`: all bits set in the lanes of the joints moving the body
+    /// of mask index `m` ([`mask_index`](JointColumns::mask_index)), zero elsewhere.
+    masks: Vec<[u64; LANES]>,
 }
 
-impl JointPaths {
-    /// The paths of `model`'s bodies (`model.supports`), subspaces zero until
-    /// [`update`](JointPaths::update).
+impl JointColumns {
+    /// The columns of `model`'s joints (subspaces zero until
+    /// [`update`](JointColumns::update)) and the masks of its bodies
+    /// (`model.supports`).
     pub(crate) fn new(model: &Model) -> Self {
-        let mut start = vec![0];
-        let mut joints = Vec::new();
-        for supports in &model.supports {
-            joints.extend(supports.iter().map(|&joint| PathJoint { subspace: [0.0; 6], joint }));
-            start.push(joints.len());
+        let blocks = model.nq().div_ceil(LANES);
+        let mut masks = vec![[0u64; LANES]; (model.supports.len() + 1) * blocks];
+        for (b, supports) in model.supports.iter().enumerate() {
+            for &j in supports {
+                masks[(b + 1) * blocks + j / LANES][j % LANES] = u64::MAX;
+            }
         }
-        JointPaths { joints, start }
+        JointColumns { blocks, subspace: vec![[[0.0; LANES]; 6]; blocks], masks }
+    }
+
+    /// Blocks per gradient row.
+    pub(crate) fn blocks(&self) -> usize {
+        self.blocks
+    }
+
+    /// The mask index of `body` (`None`: the fixed base, moved by no joint).
+    pub(crate) fn mask_index(body: Option<usize>) -> usize {
+        body.map_or(0, |b| b + 1)
     }
 
     /// Copies the subspaces of the last forward kinematics.
     pub(crate) fn update(&mut self, data: &Data) {
-        for p in &mut self.joints {
-            let s = &data.subspaces[p.joint];
-            p.subspace = [s.lin.x, s.lin.y, s.lin.z, s.ang.x, s.ang.y, s.ang.z];
+        for (j, s) in data.subspaces.iter().enumerate() {
+            let block = &mut self.subspace[j / LANES];
+            for (c, v) in [s.lin.x, s.lin.y, s.lin.z, s.ang.x, s.ang.y, s.ang.z].into_iter().enumerate() {
+                block[c][j % LANES] = v;
+            }
         }
     }
 
-    /// The root path of `body` (`None`: the fixed base, moved by no joint).
-    #[inline]
-    fn path(&self, body: Option<usize>) -> &[PathJoint] {
-        match body {
-            Some(b) => &self.joints[self.start[b]..self.start[b + 1]],
-            None => &[],
-        }
-    }
-
-    /// `out = J_pᵀ n` for a point `p` on `body`, with `w` its [`wrench`].
-    ///
-    /// Writes only the entries of the joints that move `body`: the others are zero in
-    /// `out` and stay so (a pair's support pattern is fixed by the layout).
+    /// `out = J_pᵀ n` for a point `p` on the body of mask index `m`, with `w` its
+    /// [`wrench`]; `out` holds [`blocks`](JointColumns::blocks) blocks, padding lanes
+    /// zero.
     ///
     /// # Performance
-    /// One 6-term dot product per joint of the path.
-    #[inline]
-    pub(crate) fn point_gradient(&self, body: Option<usize>, w: &[f64; 6], out: &mut [f64]) {
-        write(self.path(body), w, 1.0, out);
+    /// Per block, six multiply-adds and a mask over [`LANES`] joints.
+    #[inline(always)]
+    pub(crate) fn point_gradient<const FMA: bool>(&self, m: usize, w: &[f64; 6], out: &mut [Block]) {
+        let masks = &self.masks[m * self.blocks..(m + 1) * self.blocks];
+        for ((s, mask), o) in self.subspace.iter().zip(masks).zip(out) {
+            let g = dot::<FMA>(s, w);
+            *o = std::array::from_fn(|l| and(g[l], mask[l]));
+        }
     }
 
-    /// `out = J_{p_a}ᵀ n − J_{p_b}ᵀ n` for the two points of a self pair, with `wa`,
-    /// `wb` their [`wrench`]es.
+    /// `out = J_{p_a}ᵀ n − J_{p_b}ᵀ n` for the two points of a self pair on the bodies
+    /// of mask indices `ma`, `mb`, with `wa`, `wb` their [`wrench`]es.
     ///
-    /// The joints moving both bodies (the common prefix of their root paths) see the
-    /// difference `wa − wb`, so every entry is one dot product; as in
-    /// [`point_gradient`](JointPaths::point_gradient), only the entries of joints
-    /// moving either body are written.
-    #[inline]
-    pub(crate) fn pair_gradient(&self, (body_a, wa): (Option<usize>, &[f64; 6]), (body_b, wb): (Option<usize>, &[f64; 6]), out: &mut [f64]) {
-        let (pa, pb) = (self.path(body_a), self.path(body_b));
-        let common = pa.iter().zip(pb).take_while(|(x, y)| x.joint == y.joint).count();
-        let wd: [f64; 6] = std::array::from_fn(|c| wa[c] - wb[c]);
-        write(&pa[..common], &wd, 1.0, out);
-        write(&pa[common..], wa, 1.0, out);
-        write(&pb[common..], wb, -1.0, out);
+    /// # Performance
+    /// Twice [`point_gradient`](JointColumns::point_gradient)'s arithmetic.
+    #[inline(always)]
+    pub(crate) fn pair_gradient<const FMA: bool>(&self, (ma, wa): (usize, &[f64; 6]), (mb, wb): (usize, &[f64; 6]), out: &mut [Block]) {
+        let masks_a = &self.masks[ma * self.blocks..(ma + 1) * self.blocks];
+        let masks_b = &self.masks[mb * self.blocks..(mb + 1) * self.blocks];
+        for (((s, mask_a), mask_b), o) in self.subspace.iter().zip(masks_a).zip(masks_b).zip(out) {
+            let (ga, gb) = (dot::<FMA>(s, wa), dot::<FMA>(s, wb));
+            *o = std::array::from_fn(|l| and(ga[l], mask_a[l]) - and(gb[l], mask_b[l]));
+        }
     }
+}
+
+/// `Σ_c s[c] · w[c]` lane by lane; with `FMA`, as fused multiply-adds (for builds with
+/// the instruction: elsewhere `mul_add` is a library call).
+#[inline(always)]
+fn dot<const FMA: bool>(s: &[Block; 6], w: &[f64; 6]) -> Block {
+    std::array::from_fn(|l| {
+        let mut acc = s[0][l] * w[0];
+        for c in 1..6 {
+            acc = if FMA { s[c][l].mul_add(w[c], acc) } else { acc + s[c][l] * w[c] };
+        }
+        acc
+    })
+}
+
+/// `x` where `mask` is all ones, `+0` where it is zero.
+#[inline(always)]
+fn and(x: f64, mask: u64) -> f64 {
+    f64::from_bits(x.to_bits() & mask)
 }
 
 /// The wrench `w = (n, p × n)` of a unit force `n` at the point `p`: the gradient of
@@ -91,21 +120,4 @@ impl JointPaths {
 pub(crate) fn wrench(point: &Vector3<f64>, normal: &Vector3<f64>) -> [f64; 6] {
     let m = point.cross(normal);
     [normal.x, normal.y, normal.z, m.x, m.y, m.z]
-}
-
-/// `out[j] = sign · S_j · w` for the joints `j` of `path`.
-///
-/// The dot product is summed in two interleaved halves that match the memory order of
-/// the subspace, so that the compiler computes both halves in one SIMD register.
-#[inline(always)]
-fn write(path: &[PathJoint], w: &[f64; 6], sign: f64, out: &mut [f64]) {
-    let w = w.map(|x| sign * x);
-    for p in path {
-        let s = &p.subspace;
-        let even = s[0] * w[0] + s[2] * w[2] + s[4] * w[4];
-        let odd = s[1] * w[1] + s[3] * w[3] + s[5] * w[5];
-        if let Some(o) = out.get_mut(p.joint) {
-            *o = even + odd;
-        }
-    }
 }
