@@ -106,7 +106,7 @@ impl ConvexSolver {
     }
 
     /// [`rounded`](ConvexSolver::rounded) into `out`, with the squared lengths of
-    /// segment cores given (cached by the caller; ignored for other cores).
+    /// cores ([`Core::squared_length`]) given, cached by the caller.
     ///
     /// # Performance
     /// Every path stores its fields straight into `out`: a returned value would meet
@@ -117,11 +117,11 @@ impl ConvexSolver {
         let (ra, rb) = (a.radius, b.radius);
         match (&a.core, &b.core) {
             (Core::Segment(sa), Core::Segment(sb)) => capsule_capsule((sa, la, ra), (sb, lb, rb), out),
-            (Core::Segment(sa), cb) => match segment_core(sa, cb) {
+            (Core::Segment(sa), cb) => match segment_core((sa, la), (cb, lb)) {
                 Some((pa, pb, d, n)) => PairContact::write_cores(out, pa, pb, d, n, ra, rb),
                 None => self.gjk(a, b, out),
             },
-            (ca, Core::Segment(sb)) => match segment_core(sb, ca) {
+            (ca, Core::Segment(sb)) => match segment_core((sb, lb), (ca, la)) {
                 Some((pb, pa, d, n)) => PairContact::write_cores(out, pa, pb, d, -n, ra, rb),
                 None => self.gjk(a, b, out),
             },
@@ -181,7 +181,7 @@ pub fn rounded_halfspace(a: &Rounded, b: &HalfSpace, out: &mut PairContact) {
 ///
 /// # Performance
 /// Closed form: the segment parameters, one square root and two divisions (one with
-/// the lengths given).
+/// the lengths given), the last division beside the square root.
 #[inline(always)]
 fn capsule_capsule((sa, la, ra): (&Segment, SquaredLength, f64), (sb, lb, rb): (&Segment, SquaredLength, f64), out: &mut PairContact) {
     let (da, db) = (sa.b - sa.a, sb.b - sb.a);
@@ -190,8 +190,10 @@ fn capsule_capsule((sa, la, ra): (&Segment, SquaredLength, f64), (sb, lb, rb): (
     let d = ca - cb;
     let dist2 = d.norm_squared();
     if dist2 > 1e-24 {
-        let dist = dist2.sqrt();
-        PairContact::write_cores(out, ca, cb, dist, d * (1.0 / dist), ra, rb)
+        // 1/dist = dist · (1/dist²): the division runs beside the square root, not after
+        // it, which shortens the pair's dependency chain (the pairs are latency-bound).
+        let (dist, inv_dist2) = (dist2.sqrt(), 1.0 / dist2);
+        PairContact::write_cores(out, ca, cb, dist, d * (dist * inv_dist2), ra, rb)
     } else {
         // The cores touch: any direction separates; prefer one normal to both.
         PairContact::write_cores(out, ca, cb, dist2.sqrt(), fallback_normal(&da, &db), ra, rb)
@@ -218,7 +220,8 @@ fn fallback_normal(u: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
 /// penetration is left to EPA.
 const CORE_CONTACT: f64 = 1e-9;
 
-/// Closest points of a segment and a box or cylinder core, if they are apart.
+/// Closest points of a segment and a box or cylinder core, if they are apart; each
+/// with its [`Core::squared_length`] (cached by the caller).
 ///
 /// The start of [`minimise_along_segment`] is the segment point closest to the
 /// cylinder's axis (exact whenever the contact is on the curved side) or to the box
@@ -230,26 +233,20 @@ const CORE_CONTACT: f64 = 1e-9;
 /// segment)` in world coordinates, or `None` if the segment meets (or comes within
 /// [`CORE_CONTACT`] of) the core, or the core is a segment (closed-form elsewhere).
 #[inline(never)] // iterative and rare next to capsule pairs: kept out of the callers' hot loops
-fn segment_core(seg: &Segment, core: &Core) -> Option<Closest> {
+fn segment_core((seg, l_seg): (&Segment, SquaredLength), (core, l_core): (&Core, SquaredLength)) -> Option<Closest> {
     match core {
         Core::Cylinder(iso, c) => {
             let cylinder = CylinderAxis::new(iso, c);
             let (a, d) = (seg.a.coords, seg.b - seg.a);
             let (e0, e1) = cylinder.ends();
-            let axis = e1 - e0;
-            let start = segment_parameters(&a, &d, SquaredLength::of(&d), &e0, &axis, SquaredLength::of(&axis)).0;
-            minimise_along_segment(&a, &d, start, |x| cylinder.project(x))
+            let start = segment_parameters(&a, &d, l_seg, &e0, &(e1 - e0), l_core).0;
+            minimise_along_segment(&a, &d, start, &cylinder)
         }
         Core::Box(iso, c) => {
             let (a, b) = (iso.inverse_transform_point(&seg.a).coords, iso.inverse_transform_point(&seg.b).coords);
             let d = b - a;
             let start = if d.norm_squared() > 0.0 { (-a.dot(&d) / d.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
-            let (p, q, dist, n) = minimise_along_segment(&a, &d, start, |x| {
-                let proj = c.project_local_point(&Point3::from(*x), true);
-                let off = x - proj.point.coords;
-                let dist = off.norm();
-                (!proj.is_inside).then(|| (proj.point.coords, dist, off * (1.0 / dist)))
-            })?;
+            let (p, q, dist, n) = minimise_along_segment(&a, &d, start, c)?;
             let world = |x: Vector3<f64>| iso.transform_point(&Point3::from(x)).coords;
             Some((world(p), world(q), dist, iso.rotation * n))
         }
@@ -260,6 +257,35 @@ fn segment_core(seg: &Segment, core: &Core) -> Option<Closest> {
 /// `(point on the segment, point on the core, distance, unit normal from the core
 /// towards the segment)`.
 type Closest = (Vector3<f64>, Vector3<f64>, f64, Vector3<f64>);
+
+/// A convex solid by its exact point projection, for [`minimise_along_segment`].
+///
+/// A trait with always-inlined methods rather than a closure, and `if` rather than
+/// `bool::then`: an outlined closure would return its seven floats through the stack
+/// on every evaluation.
+trait PointProjection {
+    /// The point of the solid closest to `x`, its distance and the unit normal from it
+    /// towards `x`; `None` if `x` is inside.
+    fn project(&self, x: &Vector3<f64>) -> Option<(Vector3<f64>, f64, Vector3<f64>)>;
+}
+
+impl PointProjection for CylinderAxis {
+    #[inline(always)]
+    fn project(&self, x: &Vector3<f64>) -> Option<(Vector3<f64>, f64, Vector3<f64>)> {
+        CylinderAxis::project(self, x)
+    }
+}
+
+/// A box in its own frame.
+impl PointProjection for Cuboid {
+    #[inline(always)]
+    fn project(&self, x: &Vector3<f64>) -> Option<(Vector3<f64>, f64, Vector3<f64>)> {
+        let proj = self.project_local_point(&Point3::from(*x), true);
+        let off = x - proj.point.coords;
+        let dist = off.norm();
+        if proj.is_inside { None } else { Some((proj.point.coords, dist, off * (1.0 / dist))) }
+    }
+}
 
 /// One evaluation of [`minimise_along_segment`] at a point `p` of the segment.
 #[derive(Clone, Copy)]
@@ -272,9 +298,19 @@ struct Sample {
     normal: Vector3<f64>,
 }
 
+impl Sample {
+    /// The evaluation at `a + s d`; `None` if that point is inside (or within
+    /// [`CORE_CONTACT`] of) `core`.
+    #[inline(always)]
+    fn at(core: &impl PointProjection, a: &Vector3<f64>, d: &Vector3<f64>, s: f64) -> Option<Sample> {
+        let p = a + d * s;
+        let (q, dist, normal) = core.project(&p)?;
+        if dist > CORE_CONTACT { Some(Sample { slope: d.dot(&normal), p, q, dist, normal }) } else { None }
+    }
+}
+
 /// Minimises `g(s) = dist(a + s d, C)` over `s ∈ [0, 1]` for a convex `C` given by its
-/// exact point projection `project` (the closest point, the distance and the unit
-/// normal towards the point; `None` for a point inside).
+/// exact point projection.
 ///
 /// `g` is convex and C¹ while the segment stays out of `C`, with
 /// `g'(s) = d·n(s)`: from `start`, the bracket on the sign of `g'` is closed by an end
@@ -283,17 +319,9 @@ struct Sample {
 /// # Performance
 /// One projection when `start` is the minimum (the usual case: see
 /// [`segment_core`]), and no division beyond the projection's.
-fn minimise_along_segment(
-    a: &Vector3<f64>,
-    d: &Vector3<f64>,
-    start: f64,
-    project: impl Fn(&Vector3<f64>) -> Option<(Vector3<f64>, f64, Vector3<f64>)>,
-) -> Option<Closest> {
-    let eval = |s: f64| -> Option<Sample> {
-        let p = a + d * s;
-        let (q, dist, normal) = project(&p)?;
-        (dist > CORE_CONTACT).then(|| Sample { slope: d.dot(&normal), p, q, dist, normal })
-    };
+#[inline(always)]
+fn minimise_along_segment(a: &Vector3<f64>, d: &Vector3<f64>, start: f64, core: &impl PointProjection) -> Option<Closest> {
+    let eval = |s: f64| Sample::at(core, a, d, s);
     let found = |e: Sample| Some((e.p, e.q, e.dist, e.normal));
     let flat = 1e-12 * d.norm();
     let first = eval(start)?;

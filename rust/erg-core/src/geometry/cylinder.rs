@@ -55,7 +55,8 @@ impl CylinderAxis {
         let on_axis = self.center + self.axis * y.clamp(-self.half_height, self.half_height);
         if rho2 <= self.radius * self.radius {
             // Over a cap (or inside): the closest point is straight down on the cap.
-            return (beyond_cap > 0.0).then(|| (on_axis + radial, beyond_cap, self.axis * y.signum()));
+            // (`if`, not `bool::then`: its closure may be outlined and return through memory.)
+            return if beyond_cap > 0.0 { Some((on_axis + radial, beyond_cap, self.axis * y.signum())) } else { None };
         }
         let inv_rho = 1.0 / rho2.sqrt();
         let q = on_axis + radial * (self.radius * inv_rho);

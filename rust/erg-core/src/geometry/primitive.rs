@@ -75,12 +75,14 @@ pub(crate) fn y_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
 }
 
 impl Core {
-    /// A segment core's [`SquaredLength`] (zero for other cores, which do not use it).
+    /// The [`SquaredLength`] of the core's segment: a segment core's own, a cylinder's
+    /// axis (cap centre to cap centre); zero for a box, which has none.
     #[inline]
     pub(crate) fn squared_length(&self) -> SquaredLength {
         match self {
             Core::Segment(s) => SquaredLength::of(&(s.b - s.a)),
-            Core::Box(..) | Core::Cylinder(..) => SquaredLength::default(),
+            Core::Cylinder(_, c) => SquaredLength::of(&Vector3::new(0.0, 2.0 * c.half_height, 0.0)),
+            Core::Box(..) => SquaredLength::default(),
         }
     }
 
