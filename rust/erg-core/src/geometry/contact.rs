@@ -181,7 +181,7 @@ pub fn rounded_halfspace(a: &Rounded, b: &HalfSpace, out: &mut PairContact) {
 ///
 /// # Performance
 /// Closed form: the segment parameters, one square root and two divisions (one with
-/// the lengths given), the last division beside the square root.
+/// the lengths given).
 #[inline(always)]
 fn capsule_capsule((sa, la, ra): (&Segment, SquaredLength, f64), (sb, lb, rb): (&Segment, SquaredLength, f64), out: &mut PairContact) {
     let (da, db) = (sa.b - sa.a, sb.b - sb.a);
@@ -190,10 +190,8 @@ fn capsule_capsule((sa, la, ra): (&Segment, SquaredLength, f64), (sb, lb, rb): (
     let d = ca - cb;
     let dist2 = d.norm_squared();
     if dist2 > 1e-24 {
-        // 1/dist = dist · (1/dist²): the division runs beside the square root, not after
-        // it, which shortens the pair's dependency chain (the pairs are latency-bound).
-        let (dist, inv_dist2) = (dist2.sqrt(), 1.0 / dist2);
-        PairContact::write_cores(out, ca, cb, dist, d * (dist * inv_dist2), ra, rb)
+        let dist = dist2.sqrt();
+        PairContact::write_cores(out, ca, cb, dist, d * (1.0 / dist), ra, rb)
     } else {
         // The cores touch: any direction separates; prefer one normal to both.
         PairContact::write_cores(out, ca, cb, dist2.sqrt(), fallback_normal(&da, &db), ra, rb)
