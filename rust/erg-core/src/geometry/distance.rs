@@ -469,8 +469,8 @@ mod tests {
         for ws in [&mut portable, &mut simd] {
             distances(&model, &data, &geometry, &scene, ws).unwrap();
         }
-        let kinds = |ws: &DistanceWorkspace| ws.pairs().iter().filter(|p| matches!(p.kind, PairKind::SelfCollision { .. })).count();
-        assert!(kinds(&portable) > 0 && kinds(&portable) < portable.pairs().len(), "both pair kinds are exercised");
+        let self_pairs = portable.pairs().iter().filter(|p| matches!(p.kind, PairKind::SelfCollision { .. })).count();
+        assert!(self_pairs > 0 && self_pairs < portable.pairs().len(), "both pair kinds are exercised");
         let mut moving = 0;
         for k in 0..portable.pairs().len() {
             let (a, b) = (portable.gradient(k), simd.gradient(k));

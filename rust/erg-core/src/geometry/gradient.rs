@@ -63,6 +63,12 @@ impl JointColumns {
         }
     }
 
+    /// The row of masks of mask index `m` ([`blocks`](JointColumns::blocks) blocks).
+    #[inline(always)]
+    fn masks(&self, m: usize) -> &[[u64; LANES]] {
+        &self.masks[m * self.blocks..(m + 1) * self.blocks]
+    }
+
     /// `out = J_pᵀ n` for a point `p` on the body of mask index `m`, with `w` its
     /// [`wrench`]; `out` holds [`blocks`](JointColumns::blocks) blocks, padding lanes
     /// zero.
@@ -71,8 +77,7 @@ impl JointColumns {
     /// Per block, six multiply-adds and a mask over [`LANES`] joints.
     #[inline(always)]
     pub(crate) fn point_gradient<const FMA: bool>(&self, m: usize, w: &[f64; 6], out: &mut [Block]) {
-        let masks = &self.masks[m * self.blocks..(m + 1) * self.blocks];
-        for ((s, mask), o) in self.subspace.iter().zip(masks).zip(out) {
+        for ((s, mask), o) in self.subspace.iter().zip(self.masks(m)).zip(out) {
             let g = dot::<FMA>(s, w);
             *o = std::array::from_fn(|l| and(g[l], mask[l]));
         }
@@ -85,9 +90,7 @@ impl JointColumns {
     /// Twice [`point_gradient`](JointColumns::point_gradient)'s arithmetic.
     #[inline(always)]
     pub(crate) fn pair_gradient<const FMA: bool>(&self, (ma, wa): (usize, &[f64; 6]), (mb, wb): (usize, &[f64; 6]), out: &mut [Block]) {
-        let masks_a = &self.masks[ma * self.blocks..(ma + 1) * self.blocks];
-        let masks_b = &self.masks[mb * self.blocks..(mb + 1) * self.blocks];
-        for (((s, mask_a), mask_b), o) in self.subspace.iter().zip(masks_a).zip(masks_b).zip(out) {
+        for (((s, mask_a), mask_b), o) in self.subspace.iter().zip(self.masks(ma)).zip(self.masks(mb)).zip(out) {
             let (ga, gb) = (dot::<FMA>(s, wa), dot::<FMA>(s, wb));
             *o = std::array::from_fn(|l| and(ga[l], mask_a[l]) - and(gb[l], mask_b[l]));
         }
