@@ -147,7 +147,10 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from . import __version__
+
     ap = argparse.ArgumentParser(prog="erg", description="Explicit Reference Governor for robot arms")
+    ap.add_argument("--version", action="version", version=f"erg {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="print the Panda's gravity torques and a timing line")
