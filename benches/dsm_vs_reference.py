@@ -2,12 +2,13 @@
 
     python benches/dsm_vs_reference.py [--repeats N] [--reference-runs N]
 
-On the benchmark scene and state of DESIGN.md §8 (T = 0.5 s, dt = 1 ms), prints the
+On the benchmark scene and state (docs/method.md §12; T = 0.5 s, dt = 1 ms), prints the
 median and p99 of `evaluate` in exact and fast mode, those of the reference
 (`tests/reference_dsm.py`: Pinocchio dynamics, coal distances, ~0.3 s a call, so only
-a few runs) and the speed-up over it, all measured in the same run. Goals (issue 4):
-exact ≤ ~1 ms (0.5× Pinocchio C++'s dynamics-only rollout), fast ≤ 250 µs, ≥ 50× the
-reference. The Rust core alone is measured by `cargo bench -p erg-core --bench dsm`.
+a few runs) and the speed-up over it, all measured in the same run. Goals (see
+docs/benchmarks.md, Goals and anchors): exact ≤ ~1 ms (0.5× Pinocchio C++'s dynamics-only
+rollout), fast ≤ 250 µs (so that the governor step fits its 300 µs), ≥ 50× the reference.
+The Rust core alone is measured by `cargo bench -p erg-core --bench dsm`.
 """
 
 from __future__ import annotations

@@ -1,8 +1,10 @@
-"""Wall time of ``Governor.step`` on the benchmark scene (DESIGN.md §8), with the DSM's share.
+"""Wall time of ``Governor.step`` on the benchmark scene, with the DSM's share.
 
-The state is the §8 one (q = start, q̇ = 0, q_v 0.3 rad away on every joint, clipped), with the
-target 0.3 rad further on; the governor's q_v is put back before every call so that every
-sample times the same step. Goal (issue 5): median ≤ 300 µs, p99 ≤ 600 µs.
+The scene and state are the benchmark's (docs/method.md §12: q = start, q̇ = 0, q_v 0.3 rad
+away on every joint, clipped), with the target 0.3 rad further on; the governor's q_v is put
+back before every call so that every sample times the same step. Goal: median ≤ 300 µs,
+p99 ≤ 600 µs, so that the whole ERG fits inside a 1 kHz control tick with room for the rest
+of the loop (docs/benchmarks.md, Goals and anchors).
 
     python benches/governor_step.py [--repeats N] [--mode exact|fast]
 """

@@ -1,11 +1,11 @@
 """Wall time of a 1 kHz tick with a moving person: ``scene.update_human`` + ``Governor.step``
-on the benchmark scene (DESIGN.md §8), its person added as one ``erg.Human``.
+on the benchmark scene (docs/method.md §12), its person added as one ``erg.Human``.
 
 Each tick the person has moved (they sway 5 cm to each side and lean 10 cm towards the arm,
 a new pose every tick, the poses precomputed as a tracker would deliver them). The state and
 targets are those of ``benches/governor_step.py`` (q_v put back before every tick, so every
-sample times a comparable step); the goal is the governor's (issue 5): median ≤ 300 µs,
-p99 ≤ 600 µs.
+sample times a comparable step); the goal is the governor step's: median ≤ 300 µs,
+p99 ≤ 600 µs, a person adding nothing that breaks a 1 kHz tick.
 
     python benches/human_loop.py [--repeats N] [--mode exact|fast] [--approach-speed V]
 """

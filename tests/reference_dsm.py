@@ -1,8 +1,8 @@
-"""Independent pure-Python reference of the dynamic safety margin (DESIGN.md §4).
+"""Independent pure-Python reference of the dynamic safety margin (docs/method.md §7).
 
 This is the oracle the Rust implementation (``erg._core``) is tested against, and the Python
 speed baseline it is compared with. It uses only numpy, Pinocchio (dynamics, kinematics) and
-coal (distances), and is written directly from the definition in DESIGN.md §4 — nothing here
+coal (distances), and is written directly from the definition in docs/method.md §7 — nothing here
 imports erg.
 
 Robot geometry
@@ -347,7 +347,7 @@ class _Obstacle:
 
 
 class ReferenceDSM:
-    """Pinocchio + coal evaluation of DESIGN.md §4 on one robot (the Panda by default).
+    """Pinocchio + coal evaluation of docs/method.md §7 on one robot (the Panda by default).
 
     One pinocchio Data, one GeometryData and one coal request/result are reused throughout.
     """
@@ -355,9 +355,9 @@ class ReferenceDSM:
     def __init__(self, model=None, geom_model=None, ee_frame_id=None, srdf_path=None,
                  exact_capsules=False):
         """``exact_capsules``: model each robot shape as one coal.Capsule between its two end
-        sphere centres (DESIGN.md §8: "capsules from cylinder + end spheres") instead of the
-        union of the URDF's three pieces, which differ where a URDF rounds its angles
-        (panda_hand's cylinder ends sit 6.4e-5 m off its spheres)."""
+        sphere centres (docs/method.md §4.1: a cylinder with a sphere of its radius at each
+        end is one capsule) instead of the union of the URDF's three pieces, which differ
+        where a URDF rounds its angles (panda_hand's cylinder ends sit 6.4e-5 m off its spheres)."""
         if model is None:
             model, geom_model, ee_frame_id = panda_model()
             srdf_path = panda_paths()[1]
@@ -604,10 +604,10 @@ def default_reference():
 
 
 def reference_dsm(q, dq, q_v, obstacles, cfg, ref=None):
-    """DESIGN.md §4 evaluated from its definition (see ``ReferenceDSM.evaluate``).
+    """docs/method.md §7 evaluated from its definition (see ``ReferenceDSM.evaluate``).
 
     ``obstacles``: list of dicts in the ``erg.benchmark.OBSTACLES`` format; ``cfg``: object or
-    nested dicts with the TOML attribute names of DESIGN.md §7. ``ref`` defaults to the Panda.
+    nested dicts with the TOML attribute names of ``erg.Config``. ``ref`` defaults to the Panda.
     Returns a dict with ``delta``, ``classes`` {name: Δ_c} (absent classes: +inf),
     ``limiting_class``, ``limiting_sample``, ``limiting_pair``, the trajectory ``t``, ``q``,
     ``dq``, ``tau`` and the per-sample raw margins / distances.

@@ -1,4 +1,4 @@
-"""The Rust dynamic safety margin against the pure-Python reference of DESIGN.md §4
+"""The Rust dynamic safety margin against the pure-Python reference of docs/method.md §7
 (Pinocchio for the dynamics, coal for the distances)."""
 
 import math

@@ -1,4 +1,4 @@
-"""The governor in closed loop against a plant that is not the controller's model (issue 5).
+"""The governor in closed loop against a plant that is not the controller's model.
 
 Harness: ``erg.plant.Plant.panda`` (Pinocchio ABA, 1 kHz, torques clipped at the limits) with
 1 kg more payload than the controller's model; controller: ``Governor.step`` + ``torque`` at
@@ -104,7 +104,7 @@ class Worker:
         self.ee = model.getFrameId("panda_hand_tcp")
 
     def run(self, q_r, duration: float, *, pose=None, monitor_stride: int = 10, extra: float = 0.3) -> Run:
-        """Drive from the §8 start towards q_r (or the pose) for up to ``duration`` s; stop
+        """Drive from the benchmark start towards q_r (or the pose) for up to ``duration`` s; stop
         ``extra`` s after q_v reached q_r."""
         plant, gov, robot = self.plant, self.gov, self.robot
         model, data = plant.model, plant.data
@@ -201,7 +201,7 @@ def test_free_space_random_targets_are_reached_within_limits():
 
 
 def test_benchmark_scene_random_targets_never_penetrate():
-    """Steady-state admissible targets (every distance beyond its safety margin) in the §8
+    """Steady-state admissible targets (every distance beyond its safety margin) in the benchmark
     scene: coal sees no penetration; most are reached, the others stop at an admissible
     approximation (a local minimum of the navigation field behind an obstacle, or a target
     inside an influence margin), some are still on their way after 6 s; the counts are

@@ -1,4 +1,4 @@
-"""People (DESIGN.md §6, issue 7): erg.Human on key points, scene.add_human / update_human /
+"""People (docs/method.md §10): erg.Human on key points, scene.add_human / update_human /
 remove, bad key points, and the human-pass / human-approach scenarios closed loop."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _limbs(scene, person):
 
 # -- the body ----------------------------------------------------------------------------------
 
-def test_from_benchmark_is_the_design_person_exactly():
+def test_from_benchmark_is_the_benchmark_person_exactly():
     scene = erg.Scene()
     person = scene.add_human(Human.from_benchmark())
     limbs = _limbs(scene, person)

@@ -1,4 +1,4 @@
-"""The navigation field (DESIGN.md §3) and the governor's contract outside the closed loop."""
+"""The navigation field (docs/method.md §5) and the governor's contract outside the closed loop."""
 
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def test_repulsion_matches_a_loop_over_pairs():
 
 
 def _field_by_definition(q_v, q_r, scene, groups, cfg):
-    """ρ written out term by term from DESIGN.md §3, pair by pair and joint by joint."""
+    """ρ written out term by term from docs/method.md §5, pair by pair and joint by joint."""
     nav = cfg.navigation
     e = q_r - q_v
     att = e / max(np.linalg.norm(e), nav.eta)

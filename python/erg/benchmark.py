@@ -1,4 +1,4 @@
-"""The fixed benchmark scene of DESIGN.md §8, as plain data.
+"""The fixed benchmark scene (docs/method.md §12), as plain data.
 
 Every benchmark, cross-check and comparison uses this one scene so numbers stay comparable.
 This module is data only: it imports nothing from ``erg`` (in particular not ``erg._core``), so
@@ -58,7 +58,7 @@ def _segment(kind, name, p0, p1, radius, group="obstacles") -> dict:
 
 
 #: The floor: forbidden side z < 0, i.e. normal (0, 0, -1), offset 0.
-#: NOTE: DESIGN.md §8 exempts only "panda_link0". In panda_collision.urdf the lower end sphere of
+#: Both "panda_link0" and "panda_link1" are exempt. In panda_collision.urdf the lower end sphere of
 #: panda_link1's capsule (r = 0.09) is centred at z = 0 in the world for every q (joint 1 is a
 #: vertical axis at the base), so it penetrates the floor by 0.09 m in every configuration and
 #: the DSM would be 0 everywhere. panda_link1 is therefore exempt as well: its distance to the
@@ -117,11 +117,11 @@ def benchmark_state(q_min, q_max):
 
 
 def populate(scene, obstacles=None):
-    """Add the benchmark obstacles to an ``erg.Scene``-like object (DESIGN.md §7 API).
+    """Add the benchmark obstacles to an ``erg.Scene``-like object (its ``add_*`` calls).
 
     Returns the list of ids returned by the ``add_*`` calls, in ``OBSTACLES`` order.
-    Duck-typed: nothing is imported here. The §7 API has no notion of a "group": the human
-    shapes are added as ordinary spheres / capsules; pass ``obstacles=`` to choose a subset
+    Duck-typed: nothing is imported here. The ``add_*`` calls have no notion of a "group": the
+    human shapes are added as ordinary spheres / capsules; pass ``obstacles=`` to choose a subset
     (e.g. ``[o for o in OBSTACLES if o["group"] == "obstacles"]``).
     """
     ids = []

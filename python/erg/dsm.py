@@ -1,4 +1,4 @@
-"""The trajectory-based dynamic safety margin (DESIGN.md §4), on the Rust core."""
+"""The trajectory-based dynamic safety margin (docs/method.md §7), on the Rust core."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Explicit Reference Governor: navigation field × dynamic safety margin (DESIGN.md §2).
+"""The Explicit Reference Governor: navigation field × dynamic safety margin (docs/method.md §3).
 
 ``q̇_v = Δ(q, q̇, q_v) · ρ(q_v, q_r)``, integrated once per control tick, feeding a PD+g
 controller ``τ = K_P (q_v − q) − K_D q̇ + g(q)`` with the same gains the DSM predicts with.
@@ -147,7 +147,7 @@ class Governor:
         self._q_r = self._vector(q_r, "q_r")
 
     def set_target_pose(self, pose, **ik_options) -> ik.IKResult:
-        """Set the target from an end-effector pose by kinematic inversion (DESIGN.md §5),
+        """Set the target from an end-effector pose by kinematic inversion (docs/method.md §11),
         started from the current ``q_v``. Not a real-time call (a few ms).
 
         Joint-limit margin: the solution is sought ``navigation.zeta_q`` from the limits,

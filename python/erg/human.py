@@ -1,4 +1,4 @@
-"""People as obstacles (DESIGN.md §6): a body of spheres and capsules on skeleton key points.
+"""People as obstacles (docs/method.md §10): a body of spheres and capsules on skeleton key points.
 
 A person is added with ``id = scene.add_human(human)`` and moved every control tick with
 ``scene.update_human(id, keypoints)``: one call into the Rust core, which moves the limbs
@@ -33,8 +33,9 @@ forearm.
 
 Shapes (:attr:`Human.limbs`, in this order): head sphere, torso capsule pelvis–neck,
 upper arms shoulder–elbow, forearms elbow–wrist, hand spheres, and with legs thighs
-hip–knee and shins knee–ankle (right before left). Radii default to the DESIGN.md §8
-person (:data:`DEFAULT_RADII`); :meth:`Human.from_benchmark` is that person.
+hip–knee and shins knee–ankle (right before left). Radii default to the benchmark
+person of docs/method.md §12 (:data:`DEFAULT_RADII`); :meth:`Human.from_benchmark` is
+that person.
 
 Also here: the halting metric :func:`halts` (when Δ reaches 0, how long the arm takes to
 come to rest under PD+g) and the scenario side of people (``[[humans]]`` entries with
@@ -83,7 +84,7 @@ KEYPOINTS = (
 #: Leg key points, after :data:`KEYPOINTS` when the body has legs.
 LEG_KEYPOINTS = ("r_hip", "r_knee", "r_ankle", "l_hip", "l_knee", "l_ankle")
 
-#: Radii (m) per body part: the DESIGN.md §8 person; thigh and shin (not in §8) are
+#: Radii (m) per body part: the benchmark person's; thigh and shin (it has no legs) are
 #: adult averages with a few cm of clothing.
 DEFAULT_RADII = {
     "head": 0.12,
@@ -185,7 +186,7 @@ class Human:
 
     @classmethod
     def from_benchmark(cls, **kwargs) -> "Human":
-        """The DESIGN.md §8 person (its 8 shapes exactly, with the default radii).
+        """The benchmark person (its 8 shapes exactly, with the default radii).
 
         ``erg.benchmark`` names the +y side "left" as the robot sees it; the person faces
         the robot (−x), so that is their right.
@@ -197,7 +198,7 @@ class Human:
 
 
 def benchmark_keypoints() -> dict[str, np.ndarray]:
-    """The DESIGN.md §8 person's key points, read off ``erg.benchmark.HUMAN``."""
+    """The benchmark person's key points, read off ``erg.benchmark.HUMAN``."""
     shapes = {ob["name"]: ob for ob in benchmark.HUMAN}
     points = {
         "head": shapes["human_head"]["center"],
@@ -383,7 +384,7 @@ def parse_humans(entries: object, field: str = "humans") -> tuple[ScenarioHuman,
         legs = false                      # optional, default false
         radii = { hand = 0.08 }           # optional overrides of DEFAULT_RADII
         speed = 0.0                       # m/s, optional: bound on top of approach_speed
-        keypoints = "benchmark"           # the reference pose: "benchmark" (§8) or a
+        keypoints = "benchmark"           # the reference pose: "benchmark" or a
                                           # table {head = [x, y, z], neck = ..., ...}
         motion = [                        # required, times strictly increasing: the
           { time = 0.0, offset = [1.5, 0, 0] },  # reference pose, with the waypoint's

@@ -1,8 +1,9 @@
 """Kinematic inversion: a Cartesian end-effector pose to a joint configuration.
 
-DESIGN.md §5. ``x_e,r`` (a 4×4 world pose of a robot frame) becomes ``q_r`` by
-damped-least-squares closed-loop inverse kinematics on the Rust kinematics
-(``robot.frame_placement`` and ``robot.frame_jacobian``):
+docs/method.md §11 (Kinematic inversion). ``x_e,r`` (a 4×4 world pose of a
+robot frame) becomes ``q_r`` by damped-least-squares closed-loop inverse
+kinematics on the Rust kinematics (``robot.frame_placement`` and
+``robot.frame_jacobian``):
 
 - 6-D error ``e = [p_target − p; log(R_target R(q)ᵀ)]``: position in metres and
   the rotation vector of the remaining rotation in world axes (radians), the

@@ -1,4 +1,4 @@
-"""The navigation field ρ(q_v, q_r): the direction of the applied reference (DESIGN.md §3).
+"""The navigation field ρ(q_v, q_r): the direction of the applied reference (docs/method.md §5).
 
 Evaluated at the applied reference ``q_v`` (a steady-state configuration, not the measured
 state), ``ρ = ρ_att + ρ_q + ρ_rep + ρ_circ``:

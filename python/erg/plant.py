@@ -8,7 +8,7 @@ friction, measurement noise and a measurement delay.
 Integration: semi-implicit (symplectic) Euler over ``substeps`` sub-steps of
 ``h = dt / substeps``: ``q̈ = ABA(q, q̇, τ + τ_f)``, ``q̇ += h q̈``, ``q += h q̇``.
 Symplectic Euler keeps the energy of the frictionless arm bounded (no drift),
-and it is the same scheme as the DSM's prediction (DESIGN.md §4).
+and it is the same scheme as the DSM's prediction (docs/method.md §7.1).
 
 Friction ``τ_f = −viscous·q̇ − coulomb·tanh(q̇ / 0.01)``: the sign function is
 smoothed over ±0.01 rad/s so it has a derivative. That derivative is steep (a

@@ -8,7 +8,7 @@ from .human import Human
 
 
 def benchmark_scene() -> tuple[Scene, list[int]]:
-    """The benchmark scene of DESIGN.md §8: 4 walls and the floor, 2 spheres, 2 cylinders
+    """The benchmark scene (docs/method.md §12): 4 walls and the floor, 2 spheres, 2 cylinders
     and the 8-shape human, added as one person (``scene.add_human``: the DSM's and the
     navigation field's "humans" class; its id is ``scene.human_ids[0]``).
 

@@ -11,7 +11,7 @@ Schema (every table optional unless marked *required*)::
     description = "one line"        # shown by `erg scenarios`
     duration = 6.0                  # s, > 0, required
     robot = "panda"                 # the only robot so far
-    scene = "empty"                 # or "benchmark": start from the DESIGN.md §8 scene
+    scene = "empty"                 # or "benchmark": start from the benchmark scene
 
     [config]                        # overrides of erg.Config, any of its tables
     torque = { kappa = 0.3 }        # (or [config.torque] kappa = 0.3)
@@ -30,7 +30,7 @@ Schema (every table optional unless marked *required*)::
 
     [initial]
     q = [0, -0.785, 0, -2.356, 0, 1.571, 0.785]   # rad, inside the joint ranges
-                                                  # (default: this, DESIGN.md §8); dq = 0
+                                                  # (default: the benchmark start); dq = 0
 
     [[obstacles]]                   # any number, added after the `scene` ones
     kind = "sphere"                 # wall | sphere | cylinder | capsule | box
@@ -416,7 +416,7 @@ _OBSTACLE_KEYS = ("kind", "name", "speed", "exempt", "motion")
 
 
 def _benchmark_obstacles() -> list[Obstacle]:
-    """The DESIGN.md §8 scene's obstacles (``erg.benchmark.OBSTACLES`` but its person,
+    """The benchmark scene's obstacles (``erg.benchmark.OBSTACLES`` but its person,
     who is a human: :data:`_BENCHMARK_PERSON`) as scenario obstacles."""
     out = []
     for ob in benchmark.OBSTACLES:
@@ -427,7 +427,7 @@ def _benchmark_obstacles() -> list[Obstacle]:
     return out
 
 
-# The DESIGN.md §8 person, standing still, as a ``[[humans]]`` entry.
+# The benchmark person (docs/method.md §12), standing still, as a ``[[humans]]`` entry.
 _BENCHMARK_PERSON = {"name": "benchmark person", "keypoints": "benchmark", "motion": [{"time": 0.0}]}
 
 

@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the dynamic safety margin on the benchmark scene of
-//! DESIGN.md §8 (T = 0.5 s, dt = 1 ms: 501 samples). Anchor: Pinocchio C++'s
-//! dynamics-only 500-step rollout takes 2.0 ms (§9).
+//! docs/method.md §12 (T = 0.5 s, dt = 1 ms: 501 samples). Anchor: Pinocchio C++'s
+//! dynamics-only 500-step rollout takes 2.0 ms (docs/benchmarks.md, Goals and anchors).
 
 #[path = "../tests/common/mod.rs"]
 mod common;

@@ -1,4 +1,4 @@
-//! Criterion benchmarks of each rigid-body call on the Panda (DESIGN.md §9 anchors:
+//! Criterion benchmarks of each rigid-body call on the Panda (anchors, docs/benchmarks.md:
 //! Pinocchio C++ ABA 2.9 µs, RNEA 1.3 µs, gravity 0.8 µs, forward kinematics 0.65 µs).
 
 #[path = "../tests/common/mod.rs"]

@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the distance evaluation on the benchmark scene (DESIGN.md §8:
+//! Criterion benchmarks of the distance evaluation on the benchmark scene (docs/method.md §12:
 //! 5 walls, 2 spheres, 2 cylinders, the 8-shape human, the Panda's 28 self pairs) at the
 //! start configuration. Goal: ≤ 5 µs for all pairs with gradients.
 

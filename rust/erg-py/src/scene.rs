@@ -1,4 +1,4 @@
-//! `erg._core.Scene`: obstacles with stable ids (DESIGN.md §7).
+//! `erg._core.Scene`: obstacles with stable ids (the API is in `python/erg/_core.pyi`).
 
 use erg_core::geometry::{Group, Limb, ObstacleId, ObstaclePatch, ObstacleShape, Scene as CoreScene};
 use erg_core::spatial::Pose;

@@ -1,4 +1,4 @@
-//! The trajectory-based dynamic safety margin (DESIGN.md §4).
+//! The trajectory-based dynamic safety margin (docs/method.md §7–§9).
 //!
 //! With the applied reference `q_v` held, the PD+g closed loop is predicted from the
 //! measured state by symplectic Euler; every sample is checked against every

@@ -1,5 +1,5 @@
-//! The DESIGN.md §8 person as an `erg.Human` body: key points in its order (no legs)
-//! and its limbs.
+//! The benchmark person (docs/method.md §12) as an `erg.Human` body: key points in its
+//! order (no legs) and its limbs.
 
 use erg_core::geometry::Limb;
 
@@ -21,7 +21,7 @@ pub fn benchmark_keypoints() -> Vec<f64> {
     p
 }
 
-/// Head, torso, upper arms, forearms, hands (right before left), as in DESIGN.md §8.
+/// Head, torso, upper arms, forearms, hands (right before left), as in docs/method.md §12.
 pub fn benchmark_limbs() -> Vec<Limb> {
     let sphere = |at, radius| Limb::Sphere { at, radius };
     let capsule = |from, to, radius| Limb::Capsule { from, to, radius };

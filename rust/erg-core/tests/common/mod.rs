@@ -38,7 +38,7 @@ pub fn panda() -> Model {
     Model::from_urdf_file(&panda_paths().0, &locked, Some("panda_hand_tcp"), &[]).expect("Panda URDF loads")
 }
 
-/// The benchmark start configuration of DESIGN.md §8.
+/// The benchmark start configuration (docs/method.md §12).
 pub const Q_START: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
 
 /// The Panda's collision geometry with its SRDF self pairs.
@@ -46,7 +46,7 @@ pub fn panda_geometry(model: &Model) -> erg_core::geometry::RobotGeometry {
     erg_core::geometry::RobotGeometry::new(model, Some(&panda_paths().1)).expect("Panda geometry builds")
 }
 
-/// The benchmark scene of DESIGN.md §8 (as `erg.scenes.benchmark_scene()`, with the
+/// The benchmark scene of docs/method.md §12 (as `erg.scenes.benchmark_scene()`, with the
 /// human in its own group): 4 walls and the floor, 2 spheres, 2 cylinders, the 8-shape
 /// human.
 pub fn benchmark_scene() -> erg_core::geometry::Scene {
@@ -76,7 +76,7 @@ pub fn benchmark_scene() -> erg_core::geometry::Scene {
     scene
 }
 
-/// DSM settings of the benchmark (DESIGN.md §8: T = 0.5 s, dt = 1 ms, all classes on),
+/// DSM settings of the benchmark (docs/method.md §12: T = 0.5 s, dt = 1 ms, all classes on),
 /// with `erg.Config()`'s Panda defaults.
 pub fn benchmark_settings(mode: erg_core::dsm::Mode) -> erg_core::dsm::DsmSettings {
     use erg_core::dsm::{ClassGains, DsmSettings, EnergyMax};
@@ -103,7 +103,7 @@ pub fn benchmark_settings(mode: erg_core::dsm::Mode) -> erg_core::dsm::DsmSettin
     }
 }
 
-/// The benchmark state of DESIGN.md §8: `q = Q_START`, `q̇ = 0`, `q_v` 0.3 rad away on
+/// The benchmark state of docs/method.md §12: `q = Q_START`, `q̇ = 0`, `q_v` 0.3 rad away on
 /// every joint, clipped to the joint ranges.
 pub fn benchmark_state(model: &Model) -> ([f64; 7], [f64; 7], [f64; 7]) {
     let mut q_v = Q_START;
