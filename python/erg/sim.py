@@ -33,7 +33,7 @@ from .human import halt_metrics, min_human_distance
 from .ik import _rotation_vector
 from .scenarios import Scenario
 
-__all__ = ["CLASSES", "DT", "SimResult", "simulate"]
+__all__ = ["CLASSES", "DT", "SimResult", "TickLog", "control_loop", "simulate"]
 
 #: Control period, s (1 kHz).
 DT = 1e-3
@@ -110,26 +110,93 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
     robot = scenario.build_robot()
     plant = scenario.build_plant()
     scene, ids = scenario.build_scene()
-    moving = [(oid, ob) for oid, ob in zip(ids, scenario.obstacles) if ob.motion is not None]
-    people = list(zip(scene.human_ids, scenario.humans))
     gov = Governor(robot, scene, scenario.config)
     plant.reset(scenario.initial_q)
     gov.reset(scenario.initial_q)
+    log = TickLog(int(round(scenario.duration / DT)), robot.nq)
+    control_loop(scenario, gov, scene, ids, plant, log, progress)
+    log = log.arrays()
+    return SimResult(scenario, log, _metrics(scenario, robot, log))
 
-    n_ticks = int(round(scenario.duration / DT))
-    nq = robot.nq
-    log = {
-        "t": np.arange(n_ticks) * DT,
-        **{k: np.empty((n_ticks, nq)) for k in ("q", "dq", "q_v", "q_r", "tau", "tau_applied")},
-        **{k: np.empty(n_ticks) for k in ("delta", "min_obstacle_distance", "min_human_distance", "min_self_distance",
-                                          "ee_linear_speed", "ee_angular_speed", "step_time")},
-        "ee_position": np.empty((n_ticks, 3)),
-        "limiting": np.empty(n_ticks, dtype=np.int64),
-    }
-    class_names: list[str] = []
-    delta_classes: list[list[float]] = []
+
+# --------------------------------------------------------------------------
+# The control loop, shared by the simulation and the real arm (erg.franka)
+# --------------------------------------------------------------------------
+
+
+class TickLog:
+    """The per-tick arrays of :func:`control_loop` (see :func:`simulate` for the keys),
+    preallocated for ``n_ticks``; :meth:`arrays` returns the ticks done, so that a loop
+    stopped early (an error, Ctrl-C) still leaves its log.
+
+    Args:
+        n_ticks: capacity, ticks.
+        nq: number of joints.
+        deadline: also keep ``deadline_miss`` (N,) bool, the ticks whose command was
+            not sent because the deadline had passed.
+    """
+
+    def __init__(self, n_ticks: int, nq: int, deadline: bool = False):
+        self.ticks = 0
+        self.columns: dict[str, np.ndarray] = {
+            "t": np.arange(n_ticks) * DT,
+            **{k: np.empty((n_ticks, nq)) for k in ("q", "dq", "q_v", "q_r", "tau", "tau_applied")},
+            **{k: np.empty(n_ticks) for k in ("delta", "min_obstacle_distance", "min_human_distance",
+                                              "min_self_distance", "ee_linear_speed", "ee_angular_speed",
+                                              "step_time")},
+            "ee_position": np.empty((n_ticks, 3)),
+            "limiting": np.empty(n_ticks, dtype=np.int64),
+        }
+        if deadline:
+            self.columns["deadline_miss"] = np.zeros(n_ticks, dtype=bool)
+        self.class_names: list[str] = []
+        self.delta_classes: list[list[float]] = []
+
+    @property
+    def capacity(self) -> int:
+        return self.columns["t"].size
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The log of the ticks done, with ``delta_classes`` and ``class_names``."""
+        n = self.ticks
+        log = {k: v[:n] for k, v in self.columns.items()}
+        log["delta_classes"] = np.array(self.delta_classes).reshape(n, len(self.class_names))
+        log["class_names"] = np.array(self.class_names)
+        return log
+
+
+def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, log: TickLog,
+                 progress: Callable[[int, int], None] | None = None, *,
+                 deadline: Callable[[], bool] | None = None,
+                 feed: Callable[[Any], None] | None = None) -> None:
+    """Run ``log.capacity`` control ticks of ``scenario`` on ``arm``: the one place where
+    ``gov.step`` and ``gov.torque`` are called per tick, for the simulation and the real arm.
+
+    ``arm`` is read and commanded as an ``erg.plant.Plant`` is: ``measure()`` (the state
+    the controller sees), ``state`` (the state logged), ``step(tau)`` (apply the PD+g
+    torque for one tick) and ``last_tau_applied``; ``erg.franka.FrankaArm`` is the other.
+
+    Args:
+        scenario: its references and scripted obstacle and people motions are played
+            at ``t = k·DT``.
+        gov: reset at the arm's current configuration; ``scene``, ``ids``: its scene
+            and the scenario's obstacle ids in it (``Scenario.build_scene``).
+        arm: the plant or the real arm.
+        log: filled tick by tick (``log.ticks`` counts the ticks done).
+        progress: as in :func:`simulate`.
+        deadline: called after ``gov.torque``; True means the state the command was
+            computed from is too old to send it: the command is dropped, ``q_v`` is held
+            at its value before the step and ``deadline_miss`` is set for the tick.
+        feed: called as ``feed(scene)`` after the scripted motions, to apply positions
+            of obstacles and people that other threads have posted (``erg.franka.SceneFeed``).
+    """
+    robot = gov.robot
+    moving = [(oid, ob) for oid, ob in zip(ids, scenario.obstacles) if ob.motion is not None]
+    people = list(zip(scene.human_ids, scenario.humans))
     refs = list(scenario.references)
+    n_ticks = log.capacity
     report_every = max(1, n_ticks // 100)
+    col = log.columns
 
     for k in range(n_ticks):
         t = k * DT
@@ -145,37 +212,45 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
             scene.update(oid, **{name: args[name] for name in ob.motion.values})
         for hid, person in people:
             scene.update_human(hid, person.keypoints_at(t))
+        if feed is not None:
+            feed(scene)
 
-        q_m, dq_m = plant.measure()
+        q_m, dq_m = arm.measure()
+        q_v_before = gov.q_v if deadline is not None else None
         t0 = time.perf_counter()
         q_v = gov.step(q_m, dq_m, DT)
         tau = gov.torque(q_m, dq_m)
-        log["step_time"][k] = time.perf_counter() - t0
-
-        q, dq = plant.state
+        col["step_time"][k] = time.perf_counter() - t0
         info = gov.info
-        if not class_names:
-            class_names = list(info["classes"])
-        delta_classes.append([info["classes"][c] for c in class_names])
-        log["limiting"][k] = class_names.index(info["limiting_class"])
-        log["delta"][k] = info["delta"]
-        log["q"][k], log["dq"][k], log["q_v"][k], log["q_r"][k], log["tau"][k] = q, dq, q_v, gov.q_r, tau
-        log["min_obstacle_distance"][k] = robot.min_distance(q, scene)
-        log["min_human_distance"][k] = min_human_distance(robot, q, scene)
-        log["min_self_distance"][k] = robot.min_self_distance(q)
-        log["ee_position"][k] = robot.frame_placement(q)[:3, 3]
-        twist = robot.frame_jacobian(q) @ dq
-        log["ee_linear_speed"][k] = np.linalg.norm(twist[:3])
-        log["ee_angular_speed"][k] = np.linalg.norm(twist[3:])
 
-        plant.step(tau)
-        log["tau_applied"][k] = plant.last_tau_applied
+        q, dq = arm.state
+        if deadline is not None and deadline():
+            # Too late to send: hold q_v (reset keeps the exact value; the target stays).
+            q_r = gov.q_r
+            gov.reset(q_v_before)
+            gov.set_target(q_r)
+            q_v = q_v_before
+            col["deadline_miss"][k] = True
+        else:
+            arm.step(tau)
+
+        if not log.class_names:
+            log.class_names = list(info["classes"])
+        log.delta_classes.append([info["classes"][c] for c in log.class_names])
+        col["limiting"][k] = log.class_names.index(info["limiting_class"])
+        col["delta"][k] = info["delta"]
+        col["q"][k], col["dq"][k], col["q_v"][k], col["q_r"][k], col["tau"][k] = q, dq, q_v, gov.q_r, tau
+        col["min_obstacle_distance"][k] = robot.min_distance(q, scene)
+        col["min_human_distance"][k] = min_human_distance(robot, q, scene)
+        col["min_self_distance"][k] = robot.min_self_distance(q)
+        col["ee_position"][k] = robot.frame_placement(q)[:3, 3]
+        twist = robot.frame_jacobian(q) @ dq
+        col["ee_linear_speed"][k] = np.linalg.norm(twist[:3])
+        col["ee_angular_speed"][k] = np.linalg.norm(twist[3:])
+        col["tau_applied"][k] = arm.last_tau_applied
+        log.ticks = k + 1
         if progress is not None and ((k + 1) % report_every == 0 or k + 1 == n_ticks):
             progress(k + 1, n_ticks)
-
-    log["delta_classes"] = np.array(delta_classes).reshape(n_ticks, len(class_names))
-    log["class_names"] = np.array(class_names)
-    return SimResult(scenario, log, _metrics(scenario, robot, log))
 
 
 # --------------------------------------------------------------------------
