@@ -1,0 +1,313 @@
+"""The governor on a Franka Panda, through pylibfranka (``pip install 'erg[franka]'``).
+
+:class:`FrankaArm` reads and commands the arm as ``erg.sim.control_loop`` reads and
+commands the simulated plant, so the real loop is the simulated one: the same tick, the
+same ``gov.step`` and ``gov.torque``. What the arm adds:
+
+- libfranka adds gravity itself: the command is the PD part only, ``τ − g(q)`` (the
+  controller model's ``g``), so gravity is compensated once, by the robot;
+- the first command of a session is zero; every command is rate limited to
+  1000 N·m/s per joint (libfranka's ``kMaxTorqueRate``, which its torque-control session
+  does not apply for us) and the total torque kept within ``±τ_max``;
+- a deadline: a command computed from a state older than ``budget`` when it is ready is
+  not sent (the robot holds the previous one for that cycle), ``q_v`` is held and the
+  miss is counted (:func:`erg.sim.control_loop`);
+- :meth:`FrankaArm.bring_to_rest`: ``q_v`` frozen, PD+g until the arm is still, then
+  ``motion_finished``, after the run, an error or Ctrl-C.
+
+:func:`run` plays a scenario's references, obstacles and people on the arm. Obstacles and
+people seen by other threads reach the loop through a :class:`SceneFeed`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from .governor import Governor
+from .human import REST_SPEED
+from .scenarios import Scenario
+from .sim import DT, SimResult, TickLog, _metrics, control_loop
+
+__all__ = ["DEFAULT_BUDGET", "MAX_TORQUE_RATE", "FrankaArm", "SceneFeed", "import_pylibfranka", "run"]
+
+#: The time from receiving a state to sending its command beyond which the command is
+#: dropped, s: half the 1 ms cycle, the other half for the network and libfranka.
+DEFAULT_BUDGET = 0.5e-3
+#: libfranka's bound on the rate of a torque command, N·m/s per joint.
+MAX_TORQUE_RATE = 1000.0
+#: Longest wait for the arm to come to rest before the motion is finished anyway, s.
+REST_TIMEOUT = 5.0
+# Consecutive still cycles that count as at rest.
+_STILL_CYCLES = 50
+
+
+def import_pylibfranka():
+    """The pylibfranka module, or an ImportError saying how to install it."""
+    try:
+        return importlib.import_module("pylibfranka")
+    except ImportError as exc:
+        raise ImportError(f"pylibfranka is not installed ({exc}): pip install 'erg[franka]'") from None
+
+
+def franka_errors(franka) -> tuple[type[BaseException], ...]:
+    """The exceptions libfranka raises: in pylibfranka 0.21 ControlException and its
+    siblings derive from RuntimeError, FrankaException from Exception."""
+    return (franka.FrankaException, franka.ControlException, franka.NetworkException,
+            franka.RealtimeException, franka.CommandException, franka.InvalidOperationException)
+
+
+class SceneFeed:
+    """Obstacle and people positions posted from any thread, applied by the control loop.
+
+    A perception thread calls :meth:`post_obstacle` / :meth:`post_human` whenever it has
+    a new position; the loop calls the feed once per tick, before ``gov.step``, and
+    applies the newest post of each obstacle and person (older ones are superseded, never
+    queued). The scene itself is only touched by the control thread, between steps, so a
+    step never sees a half-updated scene. A post the scene rejects (``ValueError``) stops
+    the run, and the arm is brought to rest: a person whose position is not known is not
+    a person the arm can keep clear of.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._obstacles: dict[int, dict[str, Any]] = {}
+        self._humans: dict[int, np.ndarray] = {}
+
+    def post_obstacle(self, oid: int, **args) -> None:
+        """New ``erg.Scene.update`` arguments of obstacle ``oid`` (e.g. ``center=...``)."""
+        with self._lock:
+            self._obstacles.setdefault(oid, {}).update(args)
+
+    def post_human(self, hid: int, keypoints) -> None:
+        """New key points of person ``hid`` (``erg.Scene.update_human``)."""
+        keypoints = np.array(keypoints, dtype=np.float64)
+        with self._lock:
+            self._humans[hid] = keypoints
+
+    def __call__(self, scene) -> None:
+        with self._lock:
+            obstacles, self._obstacles = self._obstacles, {}
+            humans, self._humans = self._humans, {}
+        for oid, args in obstacles.items():
+            scene.update(oid, **args)
+        for hid, keypoints in humans.items():
+            scene.update_human(hid, keypoints)
+
+
+class FrankaArm:
+    """A Franka Panda under torque control, read and commanded as ``erg.plant.Plant`` is.
+
+    Args:
+        robot: a connected ``pylibfranka.Robot`` (or ``erg.fake_franka.Robot``).
+        model: the controller's ``erg.Robot``: its gravity is subtracted from the PD+g
+            torque (the robot adds its own) and its ``tau_max`` bounds the total torque.
+        franka: the module ``robot`` comes from, for ``Torques`` and the exceptions
+            (default: pylibfranka).
+        load: the payload the robot compensates, (mass kg, centre of mass (3,) m in the
+            flange frame, inertia (3, 3) kg·m² about it), declared with ``set_load`` at
+            :meth:`start`; default none. The controller's model must carry the same.
+        budget: deadline from a state's arrival to its command, s.
+        clock: the time source of the deadline, s (a fake robot's in tests).
+
+    Attributes:
+        misses: ticks whose command was not sent (:meth:`deadline_passed`).
+        telemetry: per read: ``robot_time`` (s), ``success_rate``
+            (``control_command_success_rate``), ``tau_sent`` (the command sent after it,
+            N·m, NaN if none).
+    """
+
+    def __init__(self, robot, model, *, franka=None, load=None, budget: float = DEFAULT_BUDGET,
+                 clock: Callable[[], float] = time.perf_counter):
+        if not (np.isfinite(budget) and budget > 0.0):
+            raise ValueError(f"budget must be > 0 s, got {budget}")
+        self.franka = franka if franka is not None else import_pylibfranka()
+        self.robot = robot
+        self.model = model
+        self.budget = float(budget)
+        self.clock = clock
+        self.tau_max = np.asarray(model.tau_max, dtype=np.float64)
+        mass, com, inertia = load if load is not None else (0.0, np.zeros(3), np.zeros((3, 3)))
+        com, inertia = np.asarray(com, dtype=np.float64), np.asarray(inertia, dtype=np.float64)
+        if not (np.isfinite(mass) and mass >= 0.0) or com.shape != (3,) or inertia.shape != (3, 3):
+            raise ValueError("load must be (mass >= 0 kg, centre of mass (3,), inertia (3, 3))")
+        self.load = (float(mass), com, inertia)
+        self.errors = franka_errors(self.franka)
+        self.misses = 0
+        self.telemetry: dict[str, list] = {"robot_time": [], "success_rate": [], "tau_sent": []}
+        self._control = None
+        self._measured = True
+        self._last_sent: np.ndarray | None = None
+        self.last_tau_applied = np.zeros(model.nq)
+
+    # -- the Plant interface --------------------------------------------------------------
+
+    def start(self) -> np.ndarray:
+        """Declare the load, start torque control and read the first state.
+
+        Returns:
+            (nq,) the measured configuration, rad (reset the governor there).
+        """
+        mass, com, inertia = self.load
+        self.robot.set_load(mass, com.tolist(), inertia.flatten(order="F").tolist())
+        self._control = self.robot.start_torque_control()
+        self._time = 0.0
+        self._read()
+        self._measured = False
+        return self._q.copy()
+
+    def _read(self) -> None:
+        state, duration = self._control.readOnce()
+        self._read_at = self.clock()
+        self._q = np.array(state.q, dtype=np.float64)
+        self._dq = np.array(state.dq, dtype=np.float64)
+        # The first read of a session reports zero time; the ticks are counted at DT.
+        self._time += duration.to_sec()
+        tel = self.telemetry
+        tel["robot_time"].append(self._time)
+        tel["success_rate"].append(float(state.control_command_success_rate))
+        tel["tau_sent"].append(np.full(self.model.nq, np.nan))
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        """The newest state (q (nq,) rad, dq (nq,) rad/s): waits for the next one unless
+        the current one has not been measured yet."""
+        if self._measured:
+            self._read()
+        self._measured = True
+        return self._q.copy(), self._dq.copy()
+
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The last measured state: on the arm, the only one there is."""
+        return self._q.copy(), self._dq.copy()
+
+    def deadline_passed(self) -> bool:
+        """True if the last state is older than ``budget``: its command would be late.
+        Counted in :attr:`misses`."""
+        late = self.clock() - self._read_at > self.budget
+        self.misses += late
+        return late
+
+    def step(self, tau) -> None:
+        """Send the PD+g torque ``tau`` (nq,) N·m for the current cycle: ``tau − g(q)``,
+        rate limited and within ``±τ_max`` in total; zero as the first command."""
+        g = self.model.gravity(self._q)
+        if self._last_sent is None:
+            cmd = np.zeros(self.model.nq)
+        else:
+            rate = MAX_TORQUE_RATE * DT
+            cmd = np.clip(np.asarray(tau, dtype=np.float64) - g, self._last_sent - rate, self._last_sent + rate)
+        cmd = np.clip(cmd, -self.tau_max - g, self.tau_max - g)
+        self._write(cmd)
+        self.last_tau_applied = cmd + g
+
+    def _write(self, cmd: np.ndarray, finished: bool = False) -> None:
+        torques = self.franka.Torques(cmd.tolist())
+        torques.motion_finished = finished
+        self._control.writeOnce(torques)
+        self._last_sent = cmd
+        self.telemetry["tau_sent"][-1] = cmd
+
+    # -- the end of a session -------------------------------------------------------------
+
+    def bring_to_rest(self, gov: Governor, timeout: float = REST_TIMEOUT) -> dict[str, Any]:
+        """Hold ``q_v`` (no more steps), run PD+g until every |q̇_i| < ``REST_SPEED`` for
+        50 cycles or ``timeout`` s have passed, then end the motion (``motion_finished``).
+
+        Returns:
+            ``at_rest`` (bool), ``time`` (s spent), ``max_speed`` (rad/s at the end),
+            ``error`` (what stopped it early, or None).
+        """
+        still, cycles, error = 0, 0, None
+        try:
+            while still < _STILL_CYCLES and cycles * DT < timeout:
+                q, dq = self.measure()
+                self.step(gov.torque(q, dq))
+                cycles += 1
+                still = still + 1 if np.abs(dq).max() < REST_SPEED else 0
+            self._write(self._last_sent if self._last_sent is not None else np.zeros(self.model.nq), finished=True)
+        except KeyboardInterrupt:
+            error = "interrupted again (Ctrl-C) while coming to rest: motion ended at once"
+            self._finish_quietly()
+        except self.errors as exc:
+            error = f"{type(exc).__name__}: {exc}"
+        return {"at_rest": still >= _STILL_CYCLES, "time": cycles * DT,
+                "max_speed": float(np.abs(self._dq).max()), "error": error}
+
+    def _finish_quietly(self) -> None:
+        try:
+            self._write(self._last_sent if self._last_sent is not None else np.zeros(self.model.nq), finished=True)
+        except self.errors:
+            pass
+
+
+@dataclass
+class Stop:
+    """Why and how a run on the arm ended: ``reason`` (None: the scenario ran to its end),
+    ``rest`` (:meth:`FrankaArm.bring_to_rest`'s result)."""
+
+    reason: str | None
+    rest: dict[str, Any]
+
+
+def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int], None] | None = None,
+        load=None, budget: float = DEFAULT_BUDGET, clock: Callable[[], float] = time.perf_counter,
+        feed: SceneFeed | None = None) -> SimResult:
+    """Run ``scenario``'s references, obstacles and people on the arm (its ``[plant]`` and
+    ``[initial]`` are the simulation's and are not used: the arm starts where it is).
+
+    Args:
+        scenario: a loaded scenario.
+        robot: a connected ``pylibfranka.Robot`` (or ``erg.fake_franka.Robot``).
+        franka, load, budget, clock: as in :class:`FrankaArm`.
+        progress: as in ``erg.sim.simulate``.
+        feed: obstacles and people posted by other threads, applied every tick.
+
+    Returns:
+        An ``erg.sim.SimResult`` over the ticks run, its ``log`` the simulation's
+        (``q``, ``dq`` measured) plus ``deadline_miss``, ``robot_time`` and
+        ``control_command_success_rate`` (N,), ``tau_sent`` (N, nq, NaN on a miss);
+        its ``metrics`` the simulation's plus ``deadline_misses``,
+        ``control_command_success_rate`` (min, mean), ``stop`` (:class:`Stop` as a dict).
+        A libfranka error raised before the motion started propagates.
+    """
+    model = scenario.build_robot()
+    scene, ids = scenario.build_scene()
+    gov = Governor(model, scene, scenario.config)
+    arm = FrankaArm(robot, model, franka=franka, load=load, budget=budget, clock=clock)
+    gov.reset(arm.start())
+    log = TickLog(int(round(scenario.duration / DT)), model.nq, deadline=True)
+    reason = None
+    try:
+        control_loop(scenario, gov, scene, ids, arm, log, progress, deadline=arm.deadline_passed, feed=feed)
+    except KeyboardInterrupt:
+        reason = "interrupted (Ctrl-C)"
+    except arm.errors as exc:
+        reason = f"libfranka {type(exc).__name__}: {exc}"
+    except Exception as exc:
+        reason = f"{type(exc).__name__}: {exc}"
+    # After a libfranka error the robot has usually aborted the motion itself (a reflex
+    # engages the brakes); the attempt then ends at once, its error in the report.
+    stop = Stop(reason, arm.bring_to_rest(gov))
+
+    arrays = log.arrays()
+    n = log.ticks
+    tel = arm.telemetry
+    arrays["robot_time"] = np.array(tel["robot_time"][:n])
+    arrays["control_command_success_rate"] = np.array(tel["success_rate"][:n])
+    arrays["tau_sent"] = np.array(tel["tau_sent"][:n]).reshape(n, model.nq)
+    metrics = _metrics(scenario, model, arrays) if n else {"scenario": scenario.name, "ticks": 0}
+    # The first read's rate describes no command of this session.
+    rate = arrays["control_command_success_rate"][1:]
+    metrics.update(
+        deadline_misses=int(arrays["deadline_miss"].sum()),
+        control_command_success_rate={"min": float(rate.min()) if rate.size else None,
+                                      "mean": float(rate.mean()) if rate.size else None},
+        stop={"reason": stop.reason, "rest": stop.rest},
+    )
+    return SimResult(scenario, arrays, metrics)
