@@ -1,11 +1,14 @@
 """The ``erg`` command.
 
 ``erg simulate SCENARIO|FILE`` runs a scenario (``erg.sim``), prints a summary and
-writes ``metrics.json``, ``log.npz`` and the plots; ``erg scenarios`` lists the
-built-in scenarios; ``erg demo`` prints the Panda's gravity torques and a timing line.
+writes ``metrics.json``, ``log.npz`` and the plots; ``erg run SCENARIO|FILE --robot-ip IP``
+does the same on a Franka Panda (``erg.franka``; ``--fake``: on ``erg.fake_franka``);
+``erg scenarios`` lists the built-in scenarios; ``erg demo`` prints the Panda's gravity
+torques and a timing line.
 
-Exit codes: 0 success, 1 a hard limit was violated during the simulation, 2 bad input
-(unknown scenario, malformed scenario file, bad option).
+Exit codes: 0 success, 1 a hard limit was violated during the run, 2 bad input
+(unknown scenario, malformed scenario file, bad option, pylibfranka missing), 3 a run on
+the arm stopped early (an error, Ctrl-C, not confirmed) or could not start.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 
 EXIT_VIOLATION = 1
 EXIT_BAD_INPUT = 2
+EXIT_STOPPED = 3
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -54,8 +58,9 @@ class _ProgressBar:
 
     WIDTH = 30
 
-    def __init__(self, duration: float):
+    def __init__(self, duration: float, verb: str = "simulated"):
         self.duration = duration
+        self.verb = verb
         self.tty = sys.stderr.isatty()
         self.start = time.perf_counter()
         self.last_decile = -1
@@ -70,7 +75,7 @@ class _ProgressBar:
         filled = int(frac * self.WIDTH)
         line = (
             f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {frac:4.0%}  "
-            f"{frac * self.duration:6.2f}/{self.duration:g} s simulated  "
+            f"{frac * self.duration:6.2f}/{self.duration:g} s {self.verb}  "
             f"{time.perf_counter() - self.start:6.1f} s elapsed"
         )
         end = "\n" if not self.tty or done == total else ""
@@ -81,10 +86,10 @@ def _format_margin(value: float | None, unit: str) -> str:
     return "—" if value is None else f"{value:.4g} {unit}"
 
 
-def _summary(metrics: dict, wall: float) -> str:
+def _summary(metrics: dict, wall: float, verb: str = "simulated") -> str:
     """The summary table of a run's metrics (see ``erg.sim.SimResult.metrics``)."""
     lines = [
-        f"scenario {metrics['scenario']}: {metrics['duration']:g} s simulated "
+        f"scenario {metrics['scenario']}: {metrics['ticks'] / 1000:g} s {verb} "
         f"({metrics['ticks']} ticks at 1 kHz) in {wall:.1f} s",
         "",
         f"{'constraint':<18}{'worst margin':>16}{'at (s)':>9}{'violations':>12}  first (s)",
@@ -146,6 +151,77 @@ def _simulate(args: argparse.Namespace) -> int:
     return EXIT_VIOLATION if result.violations else 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    from .scenarios import load
+
+    try:
+        if args.robot_ip is None and not args.fake:
+            raise ValueError("--robot-ip IP is required (or --fake)")
+        scenario = load(args.scenario)
+        if args.duration is not None:
+            scenario = scenario.with_duration(args.duration)
+        if args.fake:
+            args.robot_ip = args.robot_ip or "fake"
+            from . import fake_franka as franka
+
+            # The simulated arm stands in for the real one: the scenario's plant and start.
+            sim = franka.Simulator(scenario.build_plant(), scenario.initial_q, realtime=True).serve(args.robot_ip)
+        else:
+            from .franka import import_pylibfranka
+
+            franka = import_pylibfranka()
+    except (ValueError, ImportError) as exc:
+        print(f"erg run: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = Path(args.out) if args.out is not None else Path("erg-out") / f"{scenario.name}-run"
+    if not (args.yes or args.fake):
+        print(f"erg run: the arm at {args.robot_ip} will move, under torque control, through the "
+              f"references of scenario {scenario.name!r} for {scenario.duration:g} s, from where it "
+              "stands now. Keep the user stop at hand and the workspace clear.", file=sys.stderr)
+        try:
+            answer = input("Type 'yes' to start: ")
+        except EOFError:
+            answer = ""
+        if answer.strip().lower() != "yes":
+            print("erg run: not confirmed, nothing moved", file=sys.stderr)
+            return EXIT_STOPPED
+
+    from .franka import franka_errors, run
+
+    try:
+        robot = franka.Robot(args.robot_ip, franka.RealtimeConfig.kIgnore if args.ignore_realtime
+                             else franka.RealtimeConfig.kEnforce)
+        t0 = time.perf_counter()
+        result = run(scenario, robot, franka=franka, progress=_ProgressBar(scenario.duration, "run"),
+                     budget=args.budget * 1e-3, **({"clock": sim.clock} if args.fake else {}))
+    except franka_errors(franka) as exc:
+        hint = " (no real-time kernel? try --ignore-realtime)" if type(exc).__name__ == "RealtimeException" else ""
+        print(f"erg run: the motion could not start: {type(exc).__name__}: {exc}{hint}", file=sys.stderr)
+        return EXIT_STOPPED
+    wall = time.perf_counter() - t0
+    written = result.save(out)
+    m = result.metrics
+    if m["ticks"] and not args.no_plots:
+        from .plots import save_plots
+
+        written += save_plots(result, out)
+    if m["ticks"]:
+        print(_summary(m, wall, "run on the arm"))
+    rate = m["control_command_success_rate"]
+    print(f"deadline misses: {m['deadline_misses']} of {m['ticks']} ticks (budget {args.budget:g} ms); "
+          f"control_command_success_rate: min {rate['min']}, mean {rate['mean']}")
+    stop = m["stop"]
+    rest = stop["rest"]
+    print(f"stopped: {stop['reason'] or 'end of the scenario'}; "
+          + (f"at rest after {rest['time']:.3f} s" if rest["at_rest"] else
+             f"NOT at rest (max |dq| {rest['max_speed']:.3g} rad/s after {rest['time']:.3f} s)")
+          + (f"; while coming to rest: {rest['error']}" if rest["error"] else ""))
+    print(f"wrote {', '.join(p.name for p in written)} to {out}")
+    if stop["reason"] is not None:
+        return EXIT_STOPPED
+    return EXIT_VIOLATION if m["violations"] else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="erg", description="Explicit Reference Governor for robot arms")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -165,6 +241,28 @@ def main(argv: list[str] | None = None) -> int:
     simulate.add_argument("--duration", metavar="S", type=float, help="simulated time, s (default: the scenario's)")
     simulate.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     simulate.set_defaults(run=_simulate)
+
+    run = sub.add_parser(
+        "run",
+        help="run a scenario on a Franka Panda (pylibfranka): summary, metrics.json, log.npz and plots",
+        description="Drive a Franka Panda with the governor at 1 kHz through a scenario's references, "
+        "obstacles and people (its [plant] and [initial] tables are not used: the arm starts where it "
+        "stands). Asks for confirmation unless --yes. Exit code 1 if a hard limit is violated, 2 on bad "
+        "input, 3 if the run stopped early.",
+    )
+    run.add_argument("scenario", metavar="SCENARIO|FILE", help="a built-in scenario (erg scenarios) or a .toml file")
+    run.add_argument("--robot-ip", metavar="IP", help="the robot's address (required unless --fake)")
+    run.add_argument("--duration", metavar="S", type=float, help="run time, s (default: the scenario's)")
+    run.add_argument("--out", metavar="DIR", help="output folder (default: erg-out/<scenario name>-run)")
+    run.add_argument("--yes", action="store_true", help="do not ask for confirmation")
+    run.add_argument("--fake", action="store_true",
+                     help="drive erg.fake_franka's simulated Panda (the scenario's plant) in real time instead")
+    run.add_argument("--budget", metavar="MS", type=float, default=0.5,
+                     help="drop a command not ready this long after its state arrived, ms (default 0.5)")
+    run.add_argument("--ignore-realtime", action="store_true",
+                     help="RealtimeConfig.kIgnore: run without a real-time kernel (a first try only)")
+    run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    run.set_defaults(run=_run)
 
     scenarios = sub.add_parser("scenarios", help="list the built-in scenarios")
     scenarios.set_defaults(run=_scenarios)

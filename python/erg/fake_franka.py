@@ -18,10 +18,13 @@ What the simulator does as the robot does:
   model (the nominal Panda plus the load declared with ``set_load``) at the true state;
 - a command that reaches the robot after its cycle has ended is discarded, a cycle
   without a command holds the previous one, and ``control_command_success_rate`` is the
-  fraction of the last 100 cycles that received one in time;
+  fraction of the last 100 cycles that received one in time; after
+  ``MAX_LOST_CYCLES`` cycles in a row without one the motion is aborted
+  (``communication_constraints_violation``);
 - the robot's checks abort the motion with a reflex (the next ``readOnce`` raises
   ``ControlException``, ``robot_mode`` becomes ``Reflex``): a command that changes by
-  more than 1000 N·m/s on a joint (``controller_torque_discontinuity``) or whose total
+  faster than 1000 N·m/s on a joint since the previous command received
+  (``controller_torque_discontinuity``) or whose total
   torque exceeds the joint's limit (``tau_j_range_violation``).
 
 Faults to inject: ``slow_ticks`` (the controller's computation of that tick takes longer,
@@ -64,6 +67,10 @@ CYCLE = 1e-3
 MAX_TORQUE_RATE = 1000.0
 # Cycles over which the command success rate is counted.
 _SUCCESS_WINDOW = 100
+#: Consecutive cycles without a command after which the robot aborts the motion
+#: (``communication_constraints_violation``). libfranka does not publish its threshold;
+#: this one is an assumption of the simulator.
+MAX_LOST_CYCLES = 20
 # The flange, the frame of set_load's centre of mass; the end effector of O_T_EE.
 _FLANGE = "panda_link8"
 _EE = "panda_hand_tcp"
@@ -263,18 +270,26 @@ class Simulator:
         self._read_cycle: int | None = None  # the cycle of the last read
         self._reads = 0
         self._virtual = 0.0
+        self._stall = 0.0  # the slow tick's extra time, passed once the clock is read
         self._origin = time.perf_counter()
         self._received: np.ndarray | None = None  # the command for the current cycle
         self._held = np.zeros(7)  # the command applied when a cycle receives none
         self._last_received = np.zeros(7)
+        self._last_received_cycle = -1  # the motion starts from a zero command
+        self._lost = 0
         self._success: deque[bool] = deque(maxlen=_SUCCESS_WINDOW)
 
     def clock(self) -> float:
-        """The controller's time, s: wall time if ``realtime``, else the start of the
-        current cycle plus the stall injected into the current tick."""
+        """The controller's time, s: wall time if ``realtime``; else virtual time, the
+        start of the cycle last read, plus a slow tick's stall from the second reading
+        of the clock in that tick on (the first reading is the controller noting when
+        the state arrived)."""
         if self.realtime:
             return time.perf_counter() - self._origin
-        return self._virtual
+        now = self._virtual
+        self._virtual += self._stall
+        self._stall = 0.0
+        return now
 
     # the robot's model
     def set_load(self, mass: float, F_x_Cload, load_inertia) -> None:
@@ -301,18 +316,24 @@ class Simulator:
             if cmd is not None:
                 self._check(cmd)
                 self._held = cmd
+                self._lost = 0
+            else:
+                self._lost += 1
+                if self._lost >= MAX_LOST_CYCLES:
+                    self.errors.add("communication_constraints_violation")
             q, _ = self.plant.state
             self.plant.step(self._held + self.gravity(q))
             self._received = None
             self._cycle += 1
 
     def _check(self, cmd: np.ndarray) -> None:
-        if np.any(np.abs(cmd - self._last_received) > MAX_TORQUE_RATE * CYCLE * (1.0 + 1e-9)):
+        step = MAX_TORQUE_RATE * CYCLE * (self._cycle - self._last_received_cycle)
+        if np.any(np.abs(cmd - self._last_received) > step * (1.0 + 1e-9)):
             self.errors.add("controller_torque_discontinuity")
         q, _ = self.plant.state
         if np.any(np.abs(cmd + self.gravity(q)) > self.plant.tau_max * (1.0 + 1e-9)):
             self.errors.add("tau_j_range_violation")
-        self._last_received = cmd
+        self._last_received, self._last_received_cycle = cmd, self._cycle
 
     def _state(self) -> RobotState:
         s = RobotState()
@@ -352,7 +373,7 @@ class Simulator:
             raise ControlException(f"libfranka: Motion aborted by reflex! {Errors(self.errors)}")
         previous, self._read_cycle = self._read_cycle, cycle
         if not self.realtime:
-            self._virtual = cycle * CYCLE + self.slow_ticks.get(self._reads, 0.0)
+            self._virtual, self._stall = cycle * CYCLE, self.slow_ticks.get(self._reads, 0.0)
         self._tick = self._reads
         self._reads += 1
         return self._state(), Duration(0 if previous is None else cycle - previous)

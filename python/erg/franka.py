@@ -141,14 +141,15 @@ class FrankaArm:
         self.misses = 0
         self.telemetry: dict[str, list] = {"robot_time": [], "success_rate": [], "tau_sent": []}
         self._control = None
-        self._measured = True
-        self._last_sent: np.ndarray | None = None
+        self._last_sent = np.zeros(model.nq)
         self.last_tau_applied = np.zeros(model.nq)
 
     # -- the Plant interface --------------------------------------------------------------
 
     def start(self) -> np.ndarray:
-        """Declare the load, start torque control and read the first state.
+        """Declare the load, start torque control, read the first state and answer it
+        with a zero command (the arm held by the robot's gravity compensation alone),
+        so that every later command starts from zero within the rate limit.
 
         Returns:
             (nq,) the measured configuration, rad (reset the governor there).
@@ -158,7 +159,8 @@ class FrankaArm:
         self._control = self.robot.start_torque_control()
         self._time = 0.0
         self._read()
-        self._measured = False
+        self._write(np.zeros(self.model.nq))
+        self.last_tau_applied = self.model.gravity(self._q)
         return self._q.copy()
 
     def _read(self) -> None:
@@ -174,11 +176,8 @@ class FrankaArm:
         tel["tau_sent"].append(np.full(self.model.nq, np.nan))
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
-        """The newest state (q (nq,) rad, dq (nq,) rad/s): waits for the next one unless
-        the current one has not been measured yet."""
-        if self._measured:
-            self._read()
-        self._measured = True
+        """The next state (q (nq,) rad, dq (nq,) rad/s): waits for it (``readOnce``)."""
+        self._read()
         return self._q.copy(), self._dq.copy()
 
     @property
@@ -195,13 +194,10 @@ class FrankaArm:
 
     def step(self, tau) -> None:
         """Send the PD+g torque ``tau`` (nq,) N·m for the current cycle: ``tau − g(q)``,
-        rate limited and within ``±τ_max`` in total; zero as the first command."""
+        rate limited and within ``±τ_max`` in total."""
         g = self.model.gravity(self._q)
-        if self._last_sent is None:
-            cmd = np.zeros(self.model.nq)
-        else:
-            rate = MAX_TORQUE_RATE * DT
-            cmd = np.clip(np.asarray(tau, dtype=np.float64) - g, self._last_sent - rate, self._last_sent + rate)
+        rate = MAX_TORQUE_RATE * DT
+        cmd = np.clip(np.asarray(tau, dtype=np.float64) - g, self._last_sent - rate, self._last_sent + rate)
         cmd = np.clip(cmd, -self.tau_max - g, self.tau_max - g)
         self._write(cmd)
         self.last_tau_applied = cmd + g
@@ -230,7 +226,7 @@ class FrankaArm:
                 self.step(gov.torque(q, dq))
                 cycles += 1
                 still = still + 1 if np.abs(dq).max() < REST_SPEED else 0
-            self._write(self._last_sent if self._last_sent is not None else np.zeros(self.model.nq), finished=True)
+            self._write(self._last_sent, finished=True)
         except KeyboardInterrupt:
             error = "interrupted again (Ctrl-C) while coming to rest: motion ended at once"
             self._finish_quietly()
@@ -241,7 +237,7 @@ class FrankaArm:
 
     def _finish_quietly(self) -> None:
         try:
-            self._write(self._last_sent if self._last_sent is not None else np.zeros(self.model.nq), finished=True)
+            self._write(self._last_sent, finished=True)
         except self.errors:
             pass
 
@@ -298,16 +294,16 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     arrays = log.arrays()
     n = log.ticks
     tel = arm.telemetry
-    arrays["robot_time"] = np.array(tel["robot_time"][:n])
-    arrays["control_command_success_rate"] = np.array(tel["success_rate"][:n])
-    arrays["tau_sent"] = np.array(tel["tau_sent"][:n]).reshape(n, model.nq)
+    # The telemetry's first row is the start's read; tick k is row k + 1.
+    arrays["robot_time"] = np.array(tel["robot_time"][1 : n + 1])
+    arrays["control_command_success_rate"] = np.array(tel["success_rate"][1 : n + 1])
+    arrays["tau_sent"] = np.array(tel["tau_sent"][1 : n + 1]).reshape(n, model.nq)
     metrics = _metrics(scenario, model, arrays) if n else {"scenario": scenario.name, "ticks": 0}
-    # The first read's rate describes no command of this session.
-    rate = arrays["control_command_success_rate"][1:]
+    rate = arrays["control_command_success_rate"]
     metrics.update(
         deadline_misses=int(arrays["deadline_miss"].sum()),
-        control_command_success_rate={"min": float(rate.min()) if rate.size else None,
-                                      "mean": float(rate.mean()) if rate.size else None},
+        control_command_success_rate={"min": float(rate.min()) if n else None,
+                                      "mean": float(rate.mean()) if n else None},
         stop={"reason": stop.reason, "rest": stop.rest},
     )
     return SimResult(scenario, arrays, metrics)
