@@ -5,6 +5,7 @@ reproducing the simulation; and the names it uses against the real pylibfranka."
 from __future__ import annotations
 
 import dataclasses
+import json
 import functools
 import subprocess
 import sys
@@ -110,6 +111,16 @@ def test_a_slow_tick_sends_nothing_late_and_holds_q_v():
     assert log["robot_time"][61] - log["robot_time"][60] == pytest.approx(2e-3)
     assert np.abs(log["q_v"][61] - log["q_v"][60]).max() > 0.0
     assert result.metrics["stop"]["reason"] is None and not sim.errors
+
+
+def test_a_state_handed_over_late_counts_from_its_arrival():
+    # The state of tick 30 waits 0.7 ms before the loop gets it, and the tick then takes
+    # 0.4 ms: only 0.4 ms since readOnce returned, but 1.1 ms since the robot sent it,
+    # past the end of its cycle. The command is not sent.
+    sc = scenario("reach", 0.1)
+    result, sim = run_fake(sc, "late-read", late_reads={READ + 30: 0.7e-3}, slow_ticks={READ + 30: 0.4e-3})
+    assert np.flatnonzero(result.log["deadline_miss"]).tolist() == [30]
+    assert sim.late_commands == 0 and not sim.errors
 
 
 def test_a_dropped_packet_lowers_the_success_rate_only():
@@ -300,3 +311,49 @@ def test_the_adapter_uses_only_names_the_real_module_has():
     for enum in ("RealtimeConfig", "RobotMode"):
         fake_members = {n: getattr(getattr(ff, enum), n).value for n in getattr(ff, enum)._names.values()}
         assert fake_members == {n: m.value for n, m in getattr(real, enum).__members__.items()}
+
+
+# -- erg run --------------------------------------------------------------------------------
+
+
+def erg_cli(*args, stdin=None):
+    return subprocess.run([sys.executable, "-m", "erg", "run", *map(str, args)], capture_output=True, text=True,
+                          timeout=300, stdin=subprocess.DEVNULL if stdin is None else stdin)
+
+
+def test_run_writes_the_simulation_outputs_plus_the_robot_numbers(tmp_path):
+    # In real time on a shared machine the loop may miss deadlines and the fake robot may
+    # then abort: whatever happens, the outputs are written and say so.
+    out = tmp_path / "run"
+    r = erg_cli("reach", "--fake", "--duration", 0.05, "--out", out, "--no-plots")
+    assert r.returncode in (0, 1, 3), r.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert {"deadline_misses", "control_command_success_rate", "stop"} <= set(metrics)
+    assert "deadline misses:" in r.stdout and "stopped:" in r.stdout
+    with np.load(out / "log.npz") as log:
+        assert {"deadline_miss", "robot_time", "tau_sent", "q", "q_v"} <= set(log.files)
+
+
+def test_run_plots_from_the_measured_state(tmp_path):
+    from erg.plots import save_plots
+
+    result, _ = run_fake(scenario("reach", 0.1), "plots")
+    assert {p.name for p in save_plots(result, tmp_path)} >= {"joint_positions.png", "torques.png"}
+
+
+def test_run_needs_an_address_or_fake():
+    r = erg_cli("reach")
+    assert r.returncode == 2 and "--robot-ip IP is required" in r.stderr
+
+
+def test_run_asks_before_moving_a_real_arm():
+    pytest.importorskip("pylibfranka")
+    r = erg_cli("reach", "--robot-ip", "127.0.0.1")  # stdin empty: no answer
+    assert r.returncode == 3 and "Type 'yes' to start" in r.stdout + r.stderr
+    assert "not confirmed, nothing moved" in r.stderr
+
+
+def test_run_reports_a_robot_it_cannot_reach():
+    pytest.importorskip("pylibfranka")
+    r = erg_cli("reach", "--robot-ip", "127.0.0.1", "--yes", "--ignore-realtime")
+    assert r.returncode == 3 and "the motion could not start: NetworkException" in r.stderr

@@ -28,7 +28,7 @@ What the simulator does as the robot does:
   torque exceeds the joint's limit (``tau_j_range_violation``).
 
 Faults to inject: ``slow_ticks`` (the controller's computation of that tick takes longer,
-on the simulator's clock), ``dropped`` (that tick's command is lost on the network),
+on the simulator's clock), ``late_reads`` (a state handed over late), ``dropped`` (that tick's command is lost on the network),
 ``control_exception_at`` (a reflex at that tick). Timing is virtual unless ``realtime``:
 the controller's computation takes no time at all, so runs are exactly repeatable.
 """
@@ -231,9 +231,14 @@ class Simulator:
             does; otherwise time is virtual and advances only by cycles and stalls.
         slow_ticks: {control tick: seconds}: the controller's computation of that tick
             (counted in reads of the session, from 0) takes this much longer.
+        late_reads: {control tick: seconds}: that state reaches the controller this long
+            (less than a cycle) after the robot sent it, as when the controller's process
+            was not running when it arrived.
         dropped: control ticks whose command is lost on the way to the robot.
         control_exception_at: the control tick at which the robot aborts the motion
             with a reflex (``joint_reflex``).
+        max_lost_cycles: consecutive cycles without a command that abort the motion;
+            None: never (to measure a loop's misses rather than stop at the first burst).
 
     Attributes:
         commands: the torque commands the robot received in time, (7,) arrays, in order.
@@ -242,14 +247,18 @@ class Simulator:
     """
 
     def __init__(self, plant: Plant | None = None, q0=None, *, realtime: bool = False,
-                 slow_ticks: dict[int, float] | None = None, dropped=(), control_exception_at: int | None = None):
+                 slow_ticks: dict[int, float] | None = None, late_reads: dict[int, float] | None = None,
+                 dropped=(), control_exception_at: int | None = None,
+                 max_lost_cycles: int | None = MAX_LOST_CYCLES):
         self.plant = plant if plant is not None else Plant.panda()
         if q0 is not None:
             self.plant.reset(q0)
         self.realtime = realtime
         self.slow_ticks = dict(slow_ticks or {})
+        self.late_reads = dict(late_reads or {})
         self.dropped = set(dropped)
         self.control_exception_at = control_exception_at
+        self.max_lost_cycles = max_lost_cycles
         self.commands: list[np.ndarray] = []
         self.late_commands = 0
         self.finished = False
@@ -319,7 +328,7 @@ class Simulator:
                 self._lost = 0
             else:
                 self._lost += 1
-                if self._lost >= MAX_LOST_CYCLES:
+                if self.max_lost_cycles is not None and self._lost >= self.max_lost_cycles:
                     self.errors.add("communication_constraints_violation")
             q, _ = self.plant.state
             self.plant.step(self._held + self.gravity(q))
@@ -373,7 +382,8 @@ class Simulator:
             raise ControlException(f"libfranka: Motion aborted by reflex! {Errors(self.errors)}")
         previous, self._read_cycle = self._read_cycle, cycle
         if not self.realtime:
-            self._virtual, self._stall = cycle * CYCLE, self.slow_ticks.get(self._reads, 0.0)
+            self._virtual = cycle * CYCLE + self.late_reads.get(self._reads, 0.0)
+            self._stall = self.slow_ticks.get(self._reads, 0.0)
         self._tick = self._reads
         self._reads += 1
         return self._state(), Duration(0 if previous is None else cycle - previous)

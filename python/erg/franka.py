@@ -11,7 +11,9 @@ same ``gov.step`` and ``gov.torque``. What the arm adds:
   does not apply for us) and the total torque kept within ``±τ_max``;
 - a deadline: a command computed from a state older than ``budget`` when it is ready is
   not sent (the robot holds the previous one for that cycle), ``q_v`` is held and the
-  miss is counted (:func:`erg.sim.control_loop`);
+  miss is counted (:func:`erg.sim.control_loop`). A state's age runs from its arrival,
+  estimated from the robot's clock (``RobotState.time``) and the smallest delay seen,
+  so a state that waited in the socket while the process was not running counts as old;
 - :meth:`FrankaArm.bring_to_rest`: ``q_v`` frozen, PD+g until the arm is still, then
   ``motion_finished``, after the run, an error or Ctrl-C.
 
@@ -30,7 +32,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .governor import Governor
-from .human import REST_SPEED
+from .human import REST_SPEED, min_human_distance
 from .scenarios import Scenario
 from .sim import DT, SimResult, TickLog, _metrics, control_loop
 
@@ -45,6 +47,11 @@ MAX_TORQUE_RATE = 1000.0
 REST_TIMEOUT = 5.0
 # Consecutive still cycles that count as at rest.
 _STILL_CYCLES = 50
+# Reads over which the arrival delay's minimum is taken (the two clocks drift apart).
+_OFFSET_WINDOW = 1000
+# Governor steps run before the motion starts: the first calls of a process are slow
+# (tens of ms: caches, allocations), far beyond a 1 ms cycle.
+_WARM_UP_STEPS = 20
 
 
 def import_pylibfranka():
@@ -142,6 +149,7 @@ class FrankaArm:
         self.telemetry: dict[str, list] = {"robot_time": [], "success_rate": [], "tau_sent": []}
         self._control = None
         self._last_sent = np.zeros(model.nq)
+        self._reads, self._offset, self._window_min = 0, np.inf, np.inf
         self.last_tau_applied = np.zeros(model.nq)
 
     # -- the Plant interface --------------------------------------------------------------
@@ -165,7 +173,14 @@ class FrankaArm:
 
     def _read(self) -> None:
         state, duration = self._control.readOnce()
-        self._read_at = self.clock()
+        now = self.clock()
+        # Arrival = robot time + the smallest delay seen over the last window: the reads
+        # that returned as soon as their state came in.
+        self._state_time = state.time.to_sec()
+        self._window_min = min(self._window_min, now - self._state_time)
+        self._reads += 1
+        if self._reads % _OFFSET_WINDOW == 0:
+            self._offset, self._window_min = self._window_min, np.inf
         self._q = np.array(state.q, dtype=np.float64)
         self._dq = np.array(state.dq, dtype=np.float64)
         # The first read of a session reports zero time; the ticks are counted at DT.
@@ -186,9 +201,10 @@ class FrankaArm:
         return self._q.copy(), self._dq.copy()
 
     def deadline_passed(self) -> bool:
-        """True if the last state is older than ``budget``: its command would be late.
-        Counted in :attr:`misses`."""
-        late = self.clock() - self._read_at > self.budget
+        """True if the last state is older than ``budget`` (from its estimated arrival):
+        its command would be late. Counted in :attr:`misses`."""
+        arrival = self._state_time + min(self._offset, self._window_min)
+        late = self.clock() - arrival > self.budget
         self.misses += late
         return late
 
@@ -251,6 +267,21 @@ class Stop:
     rest: dict[str, Any]
 
 
+def _warm_up(gov: Governor, scene, q: np.ndarray) -> None:
+    """Make the tick's first calls while the arm is still idle, then reset ``gov``."""
+    robot, dq = gov.robot, np.zeros(gov.nq)
+    gov.reset(q)
+    for _ in range(_WARM_UP_STEPS):
+        gov.step(q, dq, DT)
+        gov.torque(q, dq)
+    robot.min_distance(q, scene)
+    robot.min_self_distance(q)
+    min_human_distance(robot, q, scene)
+    robot.frame_jacobian(q)
+    robot.frame_placement(q)
+    gov.reset(q)
+
+
 def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int], None] | None = None,
         load=None, budget: float = DEFAULT_BUDGET, clock: Callable[[], float] = time.perf_counter,
         feed: SceneFeed | None = None) -> SimResult:
@@ -276,6 +307,7 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     scene, ids = scenario.build_scene()
     gov = Governor(model, scene, scenario.config)
     arm = FrankaArm(robot, model, franka=franka, load=load, budget=budget, clock=clock)
+    _warm_up(gov, scene, np.array(robot.read_once().q, dtype=np.float64))
     gov.reset(arm.start())
     log = TickLog(int(round(scenario.duration / DT)), model.nq, deadline=True)
     reason = None
