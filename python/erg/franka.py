@@ -230,17 +230,20 @@ class FrankaArm:
     def bring_to_rest(self, gov: Governor, timeout: float = REST_TIMEOUT) -> dict[str, Any]:
         """Hold ``q_v`` (no more steps), run PD+g until every |q̇_i| < ``REST_SPEED`` for
         50 cycles or ``timeout`` s have passed, then end the motion (``motion_finished``).
+        The deadline holds here too: a command that would be late is not sent (if none
+        can be sent in time, the robot's communication reflex stops the arm).
 
         Returns:
-            ``at_rest`` (bool), ``time`` (s spent), ``max_speed`` (rad/s at the end),
+            ``at_rest`` (bool), ``time`` (s of robot time spent), ``max_speed`` (rad/s at the end),
             ``error`` (what stopped it early, or None).
         """
-        still, cycles, error = 0, 0, None
+        still, start, error = 0, self._time, None
         try:
-            while still < _STILL_CYCLES and cycles * DT < timeout:
+            while still < _STILL_CYCLES and self._time - start < timeout:
                 q, dq = self.measure()
-                self.step(gov.torque(q, dq))
-                cycles += 1
+                tau = gov.torque(q, dq)
+                if not self.deadline_passed():
+                    self.step(tau)
                 still = still + 1 if np.abs(dq).max() < REST_SPEED else 0
             self._write(self._last_sent, finished=True)
         except KeyboardInterrupt:
@@ -248,7 +251,7 @@ class FrankaArm:
             self._finish_quietly()
         except self.errors as exc:
             error = f"{type(exc).__name__}: {exc}"
-        return {"at_rest": still >= _STILL_CYCLES, "time": cycles * DT,
+        return {"at_rest": still >= _STILL_CYCLES, "time": self._time - start,
                 "max_speed": float(np.abs(self._dq).max()), "error": error}
 
     def _finish_quietly(self) -> None:
