@@ -23,6 +23,7 @@ people seen by other threads reach the loop through a :class:`SceneFeed`.
 
 from __future__ import annotations
 
+import gc
 import importlib
 import threading
 import time
@@ -314,6 +315,11 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     gov.reset(arm.start())
     log = TickLog(int(round(scenario.duration / DT)), model.nq, deadline=True)
     reason = None
+    # The tick's temporaries are freed by reference counting; a cyclic collection in the
+    # middle of a tick would cost milliseconds. Collect now, not during the motion.
+    gc_was_enabled = gc.isenabled()
+    gc.collect()
+    gc.disable()
     try:
         control_loop(scenario, gov, scene, ids, arm, log, progress, deadline=arm.deadline_passed, feed=feed)
     except KeyboardInterrupt:
@@ -324,7 +330,11 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
         reason = f"{type(exc).__name__}: {exc}"
     # After a libfranka error the robot has usually aborted the motion itself (a reflex
     # engages the brakes); the attempt then ends at once, its error in the report.
-    stop = Stop(reason, arm.bring_to_rest(gov))
+    try:
+        stop = Stop(reason, arm.bring_to_rest(gov))
+    finally:
+        if gc_was_enabled:
+            gc.enable()
 
     arrays = log.arrays()
     n = log.ticks
