@@ -222,9 +222,11 @@ class FrankaArm:
     def _write(self, cmd: np.ndarray, finished: bool = False) -> None:
         torques = self.franka.Torques(cmd.tolist())
         torques.motion_finished = finished
-        self._control.writeOnce(torques)
+        # Taken as sent before it is: if writeOnce is interrupted after sending, the next
+        # command must still be within the rate limit of this one.
         self._last_sent = cmd
         self.telemetry["tau_sent"][-1] = cmd
+        self._control.writeOnce(torques)
 
     # -- the end of a session -------------------------------------------------------------
 
