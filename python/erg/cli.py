@@ -89,7 +89,7 @@ def _format_margin(value: float | None, unit: str) -> str:
 def _summary(metrics: dict, wall: float, verb: str = "simulated") -> str:
     """The summary table of a run's metrics (see ``erg.sim.SimResult.metrics``)."""
     lines = [
-        f"scenario {metrics['scenario']}: {metrics['ticks'] / 1000:g} s {verb} "
+        f"scenario {metrics['scenario']}: {metrics['duration']:g} s {verb} "
         f"({metrics['ticks']} ticks at 1 kHz) in {wall:.1f} s",
         "",
         f"{'constraint':<18}{'worst margin':>16}{'at (s)':>9}{'violations':>12}  first (s)",
