@@ -25,6 +25,7 @@ ALL_KEYS = {
     "self_collision": {"kappa", "delta", "zeta"},
     "humans": {"kappa", "delta", "zeta", "approach_speed"},
     "navigation": {"eta", "zeta_q", "delta_q", "circulation"},
+    "governor": {"dt_max"},
 }
 
 # every scalar float key with its lower-bound rule: "pos" (> 0) or "nonneg" (>= 0)
@@ -57,6 +58,7 @@ FLOAT_KEYS = [
     ("navigation", "zeta_q", "pos"),
     ("navigation", "delta_q", "nonneg"),
     ("navigation", "circulation", "nonneg"),
+    ("governor", "dt_max", "pos"),
 ]
 KAPPAS = [(t, k) for t, k, _ in FLOAT_KEYS if k == "kappa"]
 DELTAS = [(t, k) for t, k, r in FLOAT_KEYS if r == "nonneg" and "delta" in k]

@@ -115,9 +115,12 @@ def test_prediction_equals_pinocchio_rollout_on_every_arm(arm):
     lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
     hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
     q0 = rng.uniform(lo + 0.1, hi - 0.1)
-    # Gains from each joint's own inertia: 1 ms symplectic Euler stays stable on wrists.
+    # Gains from each joint's own inertia at q0, damped lightly enough (ζ ≈ 0.5) that
+    # 1 ms symplectic Euler stays stable over the whole range, where the coupled
+    # inertias get smaller (the construction refuses gains that are not: the Kinova's
+    # joint 4 with the arm folded).
     m_diag = np.diag(robot.mass_matrix(q0))
-    cfg = erg.Config().updated({"gains": {"kp": 100.0 * m_diag, "kd": 20.0 * m_diag}, "terminal": {"energy_max": 1.0}})
+    cfg = erg.Config().updated({"gains": {"kp": 100.0 * m_diag, "kd": 10.0 * m_diag}, "terminal": {"energy_max": 1.0}})
     dsm = erg.DynamicSafetyMargin(robot, None, cfg)
     dq0, q_v = rng.uniform(-1.0, 1.0, n), q0 + rng.uniform(-0.4, 0.4, n)
     t, Q, DQ, TAU = dsm.predict(q0, dq0, q_v)

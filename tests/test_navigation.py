@@ -309,7 +309,7 @@ def test_dsm_failure_leaves_q_v_alone(gov):
 
 
 def test_step_lands_on_the_target_instead_of_passing_it():
-    g = erg.Governor(ROBOT, None, CFG)
+    g = erg.Governor(ROBOT, None, CFG.updated({"governor": {"dt_max": 1.0}}))  # a 1 s step
     g.reset(Q_START)
     target = Q_START.copy()
     target[0] += 0.01

@@ -19,6 +19,7 @@ optional (missing ones keep their default)::
     [self_collision]  # kappa, delta (m), zeta (m)
     [humans]          # kappa, delta (m), zeta (m), approach_speed (m/s)
     [navigation]      # eta (rad), zeta_q (rad), delta_q (rad), circulation
+    [governor]        # dt_max (s)
 
 Attribute names follow the tables: ``config.gains.kp``,
 ``config.prediction.horizon``, ``config.torque.kappa``.
@@ -79,6 +80,7 @@ __all__ = [
     "SelfCollisionConfig",
     "HumansConfig",
     "NavigationConfig",
+    "GovernorConfig",
 ]
 
 PREDICTION_MODES = ("exact", "fast")
@@ -639,6 +641,30 @@ class NavigationConfig(_Table):
         self._zeta_above_delta("zeta_q", "delta_q")
 
 
+@dataclass
+class GovernorConfig(_Table):
+    """``[governor]``: the reference update ``q_v ← q_v + dt·Δ·ρ`` of ``Governor.step``.
+
+    dt_max: longest step, s, > 0. A step given a longer ``dt`` (a late tick, a stalled
+        loop) moves ``q_v`` exactly as a step of ``dt_max`` would, and says so in
+        ``info["dt_clamped"]``; a loop whose nominal period is longer must raise it.
+    """
+
+    _table: ClassVar[str] = "governor"
+    _checks: ClassVar[dict[str, Any]] = {"dt_max": _positive}
+
+    # 2 ms: two ticks of the nominal 1 kHz loop, so one lost packet still runs at its
+    # true length. A longer stall has nothing to catch up (the reference was held while
+    # the loop stalled), and a longer step is unsafe: Δ = κ_c·margin_c comes from the
+    # tick's state, so one step removes up to κ_c·L_c·dt of the margin it was computed
+    # from (L_c: the margin's sensitivity to q_v), a fraction that grows with dt. With
+    # the defaults that is 0.024 per ms for torque (K_P ≤ 120 N·m/rad, κ = 0.2) and
+    # about 0.013 per ms for joint speed (the predicted wrist speed moves ~13 rad/s per
+    # rad of q_v); the scenario "reach" (torque κ = 5) already removes 0.6 per ms, so
+    # a step beyond twice the tick the κ_c were tuned at would overshoot its margin.
+    dt_max: float = 2e-3
+
+
 _TABLES: dict[str, type[_Table]] = {
     "gains": GainsConfig,
     "prediction": PredictionConfig,
@@ -651,6 +677,7 @@ _TABLES: dict[str, type[_Table]] = {
     "self_collision": SelfCollisionConfig,
     "humans": HumansConfig,
     "navigation": NavigationConfig,
+    "governor": GovernorConfig,
 }
 
 
@@ -683,6 +710,7 @@ class Config:
     self_collision: SelfCollisionConfig = _table_field("self_collision")
     humans: HumansConfig = _table_field("humans")
     navigation: NavigationConfig = _table_field("navigation")
+    governor: GovernorConfig = _table_field("governor")
 
     TABLES: ClassVar[tuple[str, ...]] = tuple(_TABLES)
 
@@ -773,7 +801,9 @@ class Config:
         The gain arrays must have ``nq`` entries.  For a robot object, the
         torque, joint-position and joint-speed safety margins must also leave
         an admissible set on every joint (those of its ``tau_max``, ``q_min``,
-        ``q_max``, ``dq_max`` that it has).
+        ``q_max``, ``dq_max`` that it has), and, if it has ``mass_matrix``, the
+        prediction must be numerically stable at ``prediction.dt`` (see
+        :func:`check_prediction_stable`).
         """
         nq = getattr(robot, "nq", robot)
         if not isinstance(nq, numbers.Integral) or isinstance(nq, (bool, np.bool_)) or nq < 1:
@@ -822,3 +852,119 @@ class Config:
                     f"[joint_speed] delta = {self.joint_speed.delta:g} rad/s leaves no "
                     f"admissible speed on joint {j + 1} (dq_max {dq_max[j]:g} rad/s)"
                 )
+        if q_min is not None and q_max is not None and hasattr(robot, "mass_matrix"):
+            check_prediction_stable(self.gains, self.prediction.dt, robot, q_min, q_max)
+
+
+# Configurations at which the prediction's stability is checked, beside the middle of
+# the joint ranges and the zero configuration: a fixed sequence, so that a config is
+# accepted or refused the same way every time; 64 mass matrices and their eigenvalues
+# take ~3 ms.
+_STABILITY_SAMPLES = 64
+
+
+def check_prediction_stable(gains: GainsConfig, dt: float, robot: Any, q_min, q_max) -> None:
+    """Raise ValueError, naming the gain and its stable bound, if the DSM's symplectic
+    Euler prediction of the PD closed loop diverges at step ``dt`` somewhere in the joint
+    ranges.
+
+    Near rest the predicted closed loop is ``q̈ = −M⁻¹(K_P e + K_D ė)`` (gravity cancels,
+    the Coriolis term is second order). In the coordinates ``y = Lᵀe`` (``M = L Lᵀ``)
+    its matrices ``A = L⁻¹K_P L⁻ᵀ`` and ``B = L⁻¹K_D L⁻ᵀ`` are symmetric, and every
+    eigenvalue μ of one Euler step, with eigenvector y, solves the scalar step's
+    equation ``(μ−1)² + dt·β(μ−1) + dt²·α·μ = 0`` for the Rayleigh quotients
+    ``α = yᴴAy/yᴴy``, ``β = yᴴBy/yᴴy``; that is stable (|μ| < 1, Jury) iff
+    ``dt²·α + 2·dt·β < 4``. So ``dt²·λ_max(K_P, M) + 2·dt·λ_max(K_D, M) < 4``
+    (generalised eigenvalues) is sufficient, and necessary when one mode carries both
+    maxima (a single dominant joint, as on a light wrist). It is checked at the middle
+    of the ranges, at zero (clipped into them) and at 64 configurations spread over
+    them (a fixed low-discrepancy sequence; infinite ranges sampled over ±π); a
+    prediction that diverges elsewhere anyway is the DSM's to catch at run time.
+
+    The gain named is the one the worst mode is most sensitive to (``k_j·x_j²`` of its
+    eigenvector x, ``xᵀMx = 1``), and its bound is the largest value that passes with
+    the other gains as given.
+    """
+    lo = np.where(np.isfinite(q_min), q_min, -math.pi)
+    hi = np.where(np.isfinite(q_max), q_max, math.pi)
+    samples = np.vstack([0.5 * (lo + hi), np.clip(0.0, lo, hi), lo + (hi - lo) * _low_discrepancy(_STABILITY_SAMPLES, lo.size)])
+    mass = np.array([robot.mass_matrix(q) for q in samples])
+    try:
+        l_inv = np.linalg.inv(np.linalg.cholesky(mass))
+    except np.linalg.LinAlgError:
+        bad = next(q for q, m in zip(samples, mass) if not np.all(np.linalg.eigvalsh(m) > 0.0))
+        raise ValueError(
+            f"the robot's mass matrix is not positive definite at q = {_show(bad)} "
+            "(a joint moves no mass?): its dynamics cannot be predicted"
+        ) from None
+
+    def reduced(k: np.ndarray) -> np.ndarray:  # L⁻¹ K L⁻ᵀ at every sample
+        return (l_inv * k) @ l_inv.transpose(0, 2, 1)
+
+    weight = {"kp": dt * dt, "kd": 2.0 * dt}
+    unit = {"kp": "N·m/rad", "kd": "N·m·s/rad"}
+    lam = {key: np.linalg.eigvalsh(reduced(getattr(gains, key)))[:, -1] for key in weight}
+    phi = weight["kp"] * lam["kp"] + weight["kd"] * lam["kd"]
+    s = int(np.argmax(phi))
+    if phi[s] < 4.0:
+        return
+
+    def share(key: str) -> np.ndarray:  # each gain's part of its term at the worst sample
+        k = getattr(gains, key)
+        _, vectors = np.linalg.eigh(reduced(k)[s])
+        x = l_inv[s].T @ vectors[:, -1]
+        return weight[key] * k * x * x
+
+    shares = {key: share(key) for key in weight}
+    key = max(weight, key=lambda k: shares[k].max())
+    other = "kd" if key == "kp" else "kp"
+    j = int(np.argmax(shares[key]))
+    gain = getattr(gains, key)
+
+    def passes(g: float) -> bool:
+        k = gain.copy()
+        k[j] = g
+        lam_j = np.linalg.eigvalsh(reduced(k))[:, -1]
+        return bool(np.all(weight[key] * lam_j + weight[other] * lam[other] < 4.0))
+
+    low, high = 0.0, float(gain[j])
+    for _ in range(50):  # φ grows with every gain (K grows in the Loewner order)
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if passes(mid) else (low, mid)
+    if low > 0.0 and passes(low):
+        fix = f"{key}[{j}] must be below {_round_down(low)} {unit[key]} with the other gains as given"
+    else:
+        # Not this gain alone. Each gain alone must satisfy weight·k_i·(M⁻¹)_ii < 4 (a
+        # diagonal entry of L⁻¹KL⁻ᵀ bounds its largest eigenvalue from below).
+        m_inv_diag = np.einsum("sji,sji->si", l_inv, l_inv).max(axis=0)
+        over = [
+            f"{k}[{i}] = {getattr(gains, k)[i]:g} (must be below {_round_down(4.0 / (weight[k] * m_inv_diag[i]))})"
+            for k in weight
+            for i in range(m_inv_diag.size)
+            if weight[k] * getattr(gains, k)[i] * m_inv_diag[i] >= 4.0
+        ]
+        fix = "too large on their own: " + ", ".join(over) if over else "the gains are too large together"
+    names = getattr(robot, "joint_names", None)
+    joint = f"joint {j + 1}" + (f", {names[j]}" if names is not None else "")
+    raise ValueError(
+        f"[gains] {key}[{j}] = {gain[j]:g} {unit[key]} ({joint}) makes the prediction diverge at "
+        f"[prediction] dt = {dt:g} s: its symplectic Euler needs dt²·λ_max(M⁻¹K_P) + "
+        f"2·dt·λ_max(M⁻¹K_D) < 4, and that is {phi[s]:.3g} at q = {_show(samples[s])}; "
+        f"{fix}; or lower [prediction] dt"
+    )
+
+
+def _low_discrepancy(n: int, d: int) -> np.ndarray:
+    """n points of [0, 1)^d, the R_d sequence (Roberts 2018): deterministic, and spread
+    more evenly over the box than random samples."""
+    g = 2.0
+    for _ in range(60):  # g: the root > 1 of g^(d+1) = g + 1
+        g = (1.0 + g) ** (1.0 / (d + 1))
+    alpha = g ** -np.arange(1.0, d + 1.0)
+    return (0.5 + np.outer(np.arange(1.0, n + 1.0), alpha)) % 1.0
+
+
+def _round_down(x: float, digits: int = 3) -> str:
+    """``x`` rounded down to ``digits`` significant digits, so that a bound shown is kept."""
+    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return f"{math.floor(x / scale) * scale:.{digits}g}"

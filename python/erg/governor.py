@@ -11,6 +11,10 @@ A typical 1 kHz loop::
         q, dq = measure()
         gov.step(q, dq, 1e-3)
         send(gov.torque(q, dq))
+
+Long ticks and large errors are safe by construction: a step longer than
+``config.governor.dt_max`` moves ``q_v`` as a step of ``dt_max`` would, and the torque
+is clipped to the robot's ``±tau_max``; both are reported.
 """
 
 from __future__ import annotations
@@ -46,14 +50,21 @@ class Governor:
     Attributes:
         q_v: (nq,) applied reference, rad (a copy).
         q_r: (nq,) target, rad (a copy).
-        info: details of the last :meth:`step`: ``delta`` (Δ, rad/s), ``rho`` (nq,),
+        info: details of the last :meth:`step`: ``ok`` (True), ``dt_used`` (s, the
+            step's dt clamped to ``config.governor.dt_max``), ``dt_clamped`` (whether it
+            was), ``delta`` (Δ, rad/s), ``rho`` (nq,),
             ``rho_parts`` (attraction, joint_range, repulsion, circulation: (nq,) each),
             ``classes`` (Δ_c per class), ``limiting_class``, ``limiting_sample``,
             ``limiting_pair``, ``active_pairs``, ``min_distance`` (m, at q_v),
             ``at_target``, ``compute_time`` (s, the whole step), ``dsm_time`` (s) and
             ``dsm_share`` (its fraction of the step); and after :meth:`set_target_pose`,
             ``ik`` (the :class:`erg.ik.IKResult`). Built when first read after a step
-            (the real-time path only keeps what it is made of).
+            (the real-time path only keeps what it is made of). After a step whose
+            evaluation raised: ``{"ok": False, "error": "<type>: <message>",
+            "compute_time": s}`` (and ``q_v`` did not move); after :meth:`reset`: ``{}``.
+            Bad input leaves it as it was.
+        torque_clipped: (nq,) bool, the joints whose last :meth:`torque` command was
+            clipped to ``±tau_max`` (a copy; all False before the first call).
         last_ik: the last :class:`erg.ik.IKResult`, or None.
     """
 
@@ -66,6 +77,9 @@ class Governor:
         self.nq = robot.nq
         self._kp = np.array(self.config.gains.kp)
         self._kd = np.array(self.config.gains.kd)
+        self._tau_max = np.array(robot.tau_max)
+        self._q_min, self._q_max = np.array(robot.q_min), np.array(robot.q_max)
+        self._torque_clipped = np.zeros(self.nq, dtype=bool)
         self._q_v = np.zeros(self.nq)
         self._q_r = np.zeros(self.nq)
         self._ready = False
@@ -85,16 +99,24 @@ class Governor:
         return self._q_r.copy()
 
     @property
+    def torque_clipped(self) -> np.ndarray:
+        return self._torque_clipped.copy()
+
+    @property
     def info(self) -> dict[str, Any]:
         if self._info is None:
             self._info = self._step_info(*self._last)
         return self._info
 
     @staticmethod
-    def _step_info(nf, delta, dsm_info, q_v, q_r, last_ik, elapsed: float) -> dict[str, Any]:
+    def _step_info(nf, delta, dsm_info, q_v, q_r, last_ik, dt_used, dt_clamped, elapsed: float) -> dict[str, Any]:
         """The :attr:`info` of a step from what it left: the field value, Δ and the DSM's
-        info, the new q_v, the target, the last IK result and the step's wall time."""
+        info, the new q_v, the target, the last IK result, the dt used and whether it was
+        clamped, and the step's wall time."""
         info = {
+            "ok": True,
+            "dt_used": dt_used,
+            "dt_clamped": dt_clamped,
             "delta": delta,
             "rho": nf.rho,
             "rho_parts": {
@@ -121,6 +143,13 @@ class Governor:
     def _vector(self, x, name: str) -> np.ndarray:
         return joint_vector(x, self.nq, name)
 
+    def _joint_position(self, q: np.ndarray, i: int) -> str:
+        """``q[i]`` described with its joint's name and range, for messages."""
+        return (
+            f"q[{i}] = {q[i]:g} rad ({self.robot.joint_names[i]}, range "
+            f"[{self._q_min[i]:g}, {self._q_max[i]:g}] rad)"
+        )
+
     def _require_reset(self) -> None:
         if not self._ready:
             raise RuntimeError("Governor.reset(q) must be called first")
@@ -128,10 +157,34 @@ class Governor:
     def reset(self, q) -> None:
         """Start from rest at ``q``: ``q_v = q_r = q``.
 
+        A ``q`` outside the joint ranges is refused, with no tolerance for encoder
+        noise: ``q_v`` there (or anywhere within ``joint_position.delta`` of a limit)
+        leaves no admissible prediction, so Δ = 0 and the reference could never move; a
+        tolerance would only hide that. Within ``joint_position.delta`` of a limit it is
+        accepted with a RuntimeWarning saying so. Nothing is clipped: move the arm
+        inside the range first.
+
         Args:
             q: (nq,) measured configuration, rad.
+
+        Raises:
+            ValueError: bad shape, NaN, or ``q`` outside the joint ranges (the joint
+                named); the state is unchanged.
         """
         q = self._vector(q, "q")
+        outside = np.flatnonzero((q < self._q_min) | (q > self._q_max))
+        if outside.size:
+            raise ValueError(f"reset: {self._joint_position(q, int(outside[0]))} is outside its range")
+        delta = self.config.joint_position.delta
+        near = np.flatnonzero((q < self._q_min + delta) | (q > self._q_max - delta))
+        if near.size:
+            warnings.warn(
+                f"reset: {self._joint_position(q, int(near[0]))} is within joint_position.delta = "
+                f"{delta:g} rad of a limit: Δ stays 0 (the reference holds) until the arm is "
+                "moved away from it",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         self._q_v, self._q_r = q, q.copy()
         self._ready = True
         self._info, self._last = {}, None
@@ -185,21 +238,26 @@ class Governor:
         and the dynamic safety margin Δ from the measured state (one Rust call, the GIL
         released), then ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
         capped so that ``q_v`` never passes ``q_r``: where it would, it lands on it.
+        A ``dt`` above ``config.governor.dt_max`` (a late tick) is clamped to it: the
+        reference was held while the loop was late, and one long step would jump it
+        further than the Δ of this tick allows (``info["dt_clamped"]``).
         Nothing else runs but small numpy temporaries; :attr:`info` is built when read.
 
         Args:
             q: (nq,) measured joint positions, rad.
             dq: (nq,) measured joint velocities, rad/s.
-            dt: time since the last step, s, > 0 (the ERG period).
+            dt: time since the last step, s, finite and > 0 (the ERG period).
 
         Returns:
             (nq,) the new applied reference ``q_v`` (a copy).
 
         Raises:
-            ValueError: on bad input (shape, NaN, dt <= 0); the state is unchanged. An
-                error raised by the DSM or the distance evaluation leaves ``q_v`` unchanged
-                too.
+            ValueError: on bad input (shape, NaN, dt not finite or <= 0); the state and
+                :attr:`info` are unchanged.
             RuntimeError: before the first :meth:`reset`.
+            Any error of the DSM or the distance evaluation is raised again after
+            marking :attr:`info` as failed (``info["ok"]`` False, ``info["error"]``);
+            ``q_v`` does not move.
         """
         start = time.perf_counter()
         self._require_reset()
@@ -207,12 +265,20 @@ class Governor:
         dq = self._vector(dq, "dq")
         if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
+        dt_max = self.config.governor.dt_max
+        dt_clamped = dt > dt_max
+        dt_used = dt_max if dt_clamped else float(dt)
         q_v, q_r = self._q_v, self._q_r
 
-        nf = self.field.evaluate(q_v, q_r)
-        delta = self.dsm.evaluate(q, dq, q_v)
+        try:
+            nf = self.field.evaluate(q_v, q_r)
+            delta = self.dsm.evaluate(q, dq, q_v)
+        except Exception as exc:
+            self._info = {"ok": False, "error": f"{type(exc).__name__}: {exc}", "compute_time": time.perf_counter() - start}
+            self._last = None
+            raise
 
-        s = dt * delta
+        s = dt_used * delta
         e = q_r - q_v
         # ρ_att = e / max(‖e‖, η): the attraction moves q_v by s / max(‖e‖, η) of the way
         # to q_r; at most all of it, and then q_v lands on q_r (moved by the other parts).
@@ -224,23 +290,38 @@ class Governor:
 
         # The info dict is built from these when read (q_v and q_r are never changed in
         # place, only replaced).
-        self._last = (nf, delta, self.dsm.info, q_v, q_r, self.last_ik, time.perf_counter() - start)
+        self._last = (nf, delta, self.dsm.info, q_v, q_r, self.last_ik, dt_used, dt_clamped, time.perf_counter() - start)
         self._info = None
         return q_v.copy()
 
     def torque(self, q, dq) -> np.ndarray:
         """PD+g on the current ``q_v``: ``K_P (q_v − q) − K_D q̇ + g(q)``, the gains of
-        ``config.gains`` (the ones the DSM predicts with). Real-time: one more Rust call
-        (``robot.gravity``), a third crossing per tick on top of :meth:`step`'s two.
+        ``config.gains`` (the ones the DSM predicts with), clipped to the robot's
+        ``±tau_max``. Real-time: one more Rust call (``robot.gravity``), a third crossing
+        per tick on top of :meth:`step`'s two.
+
+        The DSM keeps the PD+g torque in range while the arm tracks ``q_v`` as predicted;
+        the clip is for when it does not (an arm held or pushed far from ``q_v``, a model
+        error): the joints clipped are in :attr:`torque_clipped`.
 
         Args:
             q: (nq,) measured joint positions, rad.
             dq: (nq,) measured joint velocities, rad/s.
 
         Returns:
-            (nq,) commanded torques, N·m (not clipped: the DSM keeps them in range).
+            (nq,) commanded torques, N·m, ``|τ_i| ≤ tau_max_i``.
+
+        Raises:
+            ValueError: bad input (shape, NaN), or a NaN command (the model's gravity
+                overflowed); :attr:`torque_clipped` is unchanged.
         """
         self._require_reset()
         q = self._vector(q, "q")
         dq = self._vector(dq, "dq")
-        return self._kp * (self._q_v - q) - self._kd * dq + self.robot.gravity(q)
+        tau = self._kp * (self._q_v - q) - self._kd * dq + self.robot.gravity(q)
+        if np.isnan(tau).any():  # an infinite one is clipped: its sign is still right
+            raise ValueError(f"torque: the command is NaN at q = {q}, dq = {dq}: {tau}")
+        clipped = np.abs(tau) > self._tau_max
+        np.clip(tau, -self._tau_max, self._tau_max, out=tau)
+        self._torque_clipped = clipped
+        return tau
