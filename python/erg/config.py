@@ -967,4 +967,4 @@ def _low_discrepancy(n: int, d: int) -> np.ndarray:
 def _round_down(x: float, digits: int = 3) -> str:
     """``x`` rounded down to ``digits`` significant digits, so that a bound shown is kept."""
     scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
-    return f"{math.floor(x / scale) * scale:.{digits}g}"
+    return f"{math.floor(x / scale) * scale:g}"

@@ -63,8 +63,9 @@ class Governor:
             evaluation raised: ``{"ok": False, "error": "<type>: <message>",
             "compute_time": s}`` (and ``q_v`` did not move); after :meth:`reset`: ``{}``.
             Bad input leaves it as it was.
-        torque_clipped: (nq,) bool, the joints whose last :meth:`torque` command was
-            clipped to ``±tau_max`` (a copy; all False before the first call).
+        torque_clipped: (nq,) N·m, what the clip to ``±tau_max`` removed from each
+            joint's PD+g command at the last :meth:`torque` (0 where it was in range, so
+            ``.any()`` says whether it clipped; a copy).
         last_ik: the last :class:`erg.ik.IKResult`, or None.
     """
 
@@ -79,7 +80,7 @@ class Governor:
         self._kd = np.array(self.config.gains.kd)
         self._tau_max = np.array(robot.tau_max)
         self._q_min, self._q_max = np.array(robot.q_min), np.array(robot.q_max)
-        self._torque_clipped = np.zeros(self.nq, dtype=bool)
+        self._torque_clipped = np.zeros(self.nq)
         self._q_v = np.zeros(self.nq)
         self._q_r = np.zeros(self.nq)
         self._ready = False
@@ -302,7 +303,7 @@ class Governor:
 
         The DSM keeps the PD+g torque in range while the arm tracks ``q_v`` as predicted;
         the clip is for when it does not (an arm held or pushed far from ``q_v``, a model
-        error): the joints clipped are in :attr:`torque_clipped`.
+        error): what the clip removed is in :attr:`torque_clipped`.
 
         Args:
             q: (nq,) measured joint positions, rad.
@@ -321,7 +322,6 @@ class Governor:
         tau = self._kp * (self._q_v - q) - self._kd * dq + self.robot.gravity(q)
         if np.isnan(tau).any():  # an infinite one is clipped: its sign is still right
             raise ValueError(f"torque: the command is NaN at q = {q}, dq = {dq}: {tau}")
-        clipped = np.abs(tau) > self._tau_max
-        np.clip(tau, -self._tau_max, self._tau_max, out=tau)
-        self._torque_clipped = clipped
-        return tau
+        sent = np.clip(tau, -self._tau_max, self._tau_max)
+        self._torque_clipped = tau - sent
+        return sent

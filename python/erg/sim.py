@@ -99,7 +99,8 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
         A :class:`SimResult`. Its ``log`` holds, for N ticks (n = number of joints):
         ``t`` (N,) s; ``q``, ``dq`` (N, n) true state, rad, rad/s; ``q_v``, ``q_r``
         (N, n) applied and target reference after the tick's step, rad; ``tau``,
-        ``tau_applied`` (N, n) commanded and (clipped) applied torque, N·m; ``delta``
+        ``tau_applied`` (N, n) the PD+g command before ``gov.torque``'s clip to the
+        limits (what the DSM is to keep in range) and the applied torque, N·m; ``delta``
         (N,) Δ, rad/s; ``delta_classes`` (N, C) every Δ_c, in the order of
         ``class_names`` (C,); ``limiting`` (N,) index into ``class_names`` of the class
         that limited Δ; ``min_obstacle_distance`` (people included),
@@ -159,7 +160,8 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
         delta_classes.append([info["classes"][c] for c in class_names])
         log["limiting"][k] = class_names.index(info["limiting_class"])
         log["delta"][k] = info["delta"]
-        log["q"][k], log["dq"][k], log["q_v"][k], log["q_r"][k], log["tau"][k] = q, dq, q_v, gov.q_r, tau
+        log["q"][k], log["dq"][k], log["q_v"][k], log["q_r"][k] = q, dq, q_v, gov.q_r
+        log["tau"][k] = tau + gov.torque_clipped
         log["min_obstacle_distance"][k] = robot.min_distance(q, scene)
         log["min_human_distance"][k] = min_human_distance(robot, q, scene)
         log["min_self_distance"][k] = robot.min_self_distance(q)
