@@ -361,7 +361,7 @@ def test_step_info_is_the_steps_own(gov):
     assert gov.dsm.info["classes"] != expected_dsm["classes"]
     info = gov.info
     assert info is gov.info
-    assert set(info) == {"delta", "rho", "rho_parts", "classes", "limiting_class", "limiting_sample",
+    assert set(info) == {"ok", "dt_used", "dt_clamped", "delta", "rho", "rho_parts", "classes", "limiting_class", "limiting_sample",
                          "limiting_pair", "active_pairs", "min_distance", "at_target", "compute_time",
                          "dsm_time", "dsm_share"}
     assert info["delta"] == delta

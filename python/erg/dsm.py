@@ -28,6 +28,11 @@ class DynamicSafetyMargin:
             obstacles needs no call here.
         config: gains and margins; a copy is kept, so later changes to it have no effect.
 
+    Raises:
+        ValueError: the config does not fit the robot (:meth:`erg.Config.check_robot`),
+            in particular gains whose prediction diverges at ``prediction.dt`` (the
+            message names the gain and its stable bound).
+
     Attributes:
         info: details of the last evaluation: ``delta``, ``classes`` (Δ_c per class
             name), ``samples`` (the first sample attaining each class's minimum),
