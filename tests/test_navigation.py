@@ -309,7 +309,7 @@ def test_dsm_failure_leaves_q_v_alone(gov):
 
 
 def test_step_lands_on_the_target_instead_of_passing_it():
-    g = erg.Governor(ROBOT, None, CFG)
+    g = erg.Governor(ROBOT, None, CFG.updated({"governor": {"dt_max": 1.0}}))  # a 1 s step
     g.reset(Q_START)
     target = Q_START.copy()
     target[0] += 0.01
@@ -361,7 +361,7 @@ def test_step_info_is_the_steps_own(gov):
     assert gov.dsm.info["classes"] != expected_dsm["classes"]
     info = gov.info
     assert info is gov.info
-    assert set(info) == {"delta", "rho", "rho_parts", "classes", "limiting_class", "limiting_sample",
+    assert set(info) == {"ok", "dt_used", "dt_clamped", "delta", "rho", "rho_parts", "classes", "limiting_class", "limiting_sample",
                          "limiting_pair", "active_pairs", "min_distance", "at_target", "compute_time",
                          "dsm_time", "dsm_share"}
     assert info["delta"] == delta
