@@ -42,7 +42,8 @@ pub fn energy_threshold(
         e = e.min(if d > 0.0 { 0.5 * k * d * d } else { 0.0 });
     }
     for (margin, sum) in [(obstacle_margin, lever_sum), (self_margin, self_lever_sum)] {
-        if margin.is_finite() {
+        // +inf: no such pair; −inf or NaN (a degenerate distance) gives 0.
+        if margin != f64::INFINITY {
             e = e.min(if margin > 0.0 { margin * margin / (2.0 * sum) } else { 0.0 });
         }
     }

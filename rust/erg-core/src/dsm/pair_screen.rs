@@ -248,7 +248,10 @@ impl PairScreen {
                 }
                 let value = ws.pair_value(scene, p, t);
                 self.bound[p] = self.bound[p].max(value - gained);
-                if value < best.value || (value == best.value && best.pair.is_some_and(|b| p < b)) {
+                if value.is_nan() {
+                    // A NaN distance counts as −∞: an obstacle never vanishes.
+                    *best = MinPair { value: f64::NEG_INFINITY, pair: Some(p) };
+                } else if value < best.value || (value == best.value && best.pair.is_some_and(|b| p < b)) {
                     *best = MinPair { value, pair: Some(p) };
                 }
             }

@@ -8,7 +8,7 @@ use super::primitive::{BoundingSphere, Rounded};
 use super::robot::{place_shapes, RobotGeometry};
 use super::scene::{Group, ObstacleId, Scene, Solid};
 use super::segment::SquaredLength;
-use crate::error::{ErgError, Result};
+use crate::error::Result;
 use crate::model::{Data, Model};
 
 /// What a robot shape is paired with.
@@ -84,8 +84,8 @@ impl<T> PerClass<T> {
 /// The minimum of a class and the pair that attains it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MinPair {
-    /// Minimum over the class's evaluated pairs of `distance − speed · t` (m);
-    /// `+inf` when no pair was evaluated.
+    /// Minimum over the class's evaluated pairs of `distance − speed · t` (m), a NaN
+    /// counted as `−inf`; `+inf` when no pair was evaluated.
     pub value: f64,
     /// Index into [`DistanceWorkspace::pairs`] of the minimising pair.
     pub pair: Option<usize>,
@@ -150,17 +150,15 @@ impl DistanceWorkspace {
     /// it does not exempt (shape order), then the self pairs. A no-op if the scene's
     /// layout is the one already laid out.
     ///
-    /// # Returns
-    /// An error if an obstacle exempts a link the robot does not have.
-    pub fn sync(&mut self, model: &Model, geometry: &RobotGeometry, scene: &Scene) -> Result<()> {
+    /// An exempted name that is no link of the robot exempts nothing: a typo in a
+    /// perception thread must not stop the control loop, and checking more pairs is
+    /// conservative. [`Scene::unknown_exempt`] finds such names.
+    pub fn sync(&mut self, _model: &Model, geometry: &RobotGeometry, scene: &Scene) -> Result<()> {
         if self.layout == Some(scene.layout_stamp()) {
             return Ok(());
         }
         let mut pairs = Vec::new();
         for (index, o) in scene.obstacles().iter().enumerate() {
-            if let Some(bad) = o.exempt.iter().find(|l| model.frames.iter().all(|f| f.name != **l)) {
-                return Err(ErgError::Invalid(format!("obstacle {} exempts unknown link '{bad}'", o.id)));
-            }
             let kind = PairKind::Obstacle { index, id: o.id, group: o.group };
             pairs.extend(
                 (0..geometry.shapes.len())
@@ -418,8 +416,9 @@ pub fn min_distances(
         }
         let value = ws.pair_value(scene, k, t);
         let slot = best.get_mut(&kind);
-        if value < slot.value {
-            *slot = MinPair { value, pair: Some(k) };
+        // A NaN distance (a degenerate contact) counts as −∞: an obstacle never vanishes.
+        if !(value >= slot.value) {
+            *slot = MinPair { value: if value.is_nan() { f64::NEG_INFINITY } else { value }, pair: Some(k) };
         }
     }
     Ok(best)

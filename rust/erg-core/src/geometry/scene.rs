@@ -8,6 +8,7 @@ use super::body::{Body, Limb};
 use super::primitive::{BoundingSphere, HalfSpace, Rounded};
 use super::segment::SquaredLength;
 use crate::error::{check_vector, ErgError, Result};
+use crate::model::{Model, MAX_MAGNITUDE};
 use crate::spatial::Pose;
 
 /// Stable identifier of an obstacle in its [`Scene`].
@@ -28,9 +29,10 @@ pub enum Group {
 /// An obstacle's shape as the user gives it (world coordinates, SI units).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ObstacleShape {
-    /// The half-space `normal·p > offset` is forbidden; `normal` is unit.
+    /// The half-space `normal·p > offset` is forbidden. Kept as given; the solid it is
+    /// evaluated with divides both by `|normal|`.
     Wall {
-        /// Unit normal into the forbidden side.
+        /// Normal into the forbidden side, non-zero.
         normal: Vector3<f64>,
         /// Offset (m).
         offset: f64,
@@ -145,16 +147,23 @@ impl Default for Scene {
     }
 }
 
+/// A length (m) in `(0, MAX_MAGNITUDE]`.
 fn positive(what: &str, x: f64) -> Result<f64> {
-    if x.is_finite() && x > 0.0 {
+    if x > 0.0 && x <= MAX_MAGNITUDE {
         Ok(x)
     } else {
-        Err(ErgError::Invalid(format!("{what} must be finite and > 0, got {x}")))
+        Err(ErgError::Invalid(format!("{what} must be > 0 and <= {MAX_MAGNITUDE:e}, got {x}")))
     }
 }
 
+/// A point (m) with finite coordinates of at most [`MAX_MAGNITUDE`]: then no distance,
+/// squared length or bounding sphere derived from it overflows.
 fn finite_point(what: &'static str, p: &Vector3<f64>) -> Result<()> {
-    check_vector(what, p.as_slice(), 3)
+    check_vector(what, p.as_slice(), 3)?;
+    if p.amax() > MAX_MAGNITUDE {
+        return Err(ErgError::Invalid(format!("{what} coordinates must be at most {MAX_MAGNITUDE:e} m in magnitude, got {p:?}")));
+    }
+    Ok(())
 }
 
 fn distinct(p0: &Vector3<f64>, p1: &Vector3<f64>) -> Result<()> {
@@ -166,33 +175,48 @@ fn distinct(p0: &Vector3<f64>, p1: &Vector3<f64>) -> Result<()> {
     Ok(())
 }
 
+/// The wall `normal·p > offset` with a unit normal: both divided by `|normal|`, the
+/// normal scaled by its largest entry first so that the norm cannot overflow
+/// (`[1e308, 1e308, 0]`) or underflow.
+fn unit_wall(normal: &Vector3<f64>, offset: f64) -> Result<HalfSpace> {
+    check_vector("normal", normal.as_slice(), 3)?;
+    if !offset.is_finite() {
+        return Err(ErgError::NonFinite("offset"));
+    }
+    let scale = normal.amax();
+    if !(scale > 0.0) {
+        return Err(ErgError::Invalid("wall normal must be non-zero".into()));
+    }
+    let n = normal / scale;
+    let len = n.norm();
+    let offset = offset / scale / len;
+    if !(offset.abs() <= MAX_MAGNITUDE) {
+        return Err(ErgError::Invalid(format!(
+            "wall offset / |normal| must be at most {MAX_MAGNITUDE:e} m in magnitude, got {offset:e}"
+        )));
+    }
+    Ok(HalfSpace { normal: n / len, offset })
+}
+
 impl ObstacleShape {
-    /// Checks the parameters and returns the shape in canonical form (wall normal unit).
-    fn validated(self) -> Result<Self> {
-        Ok(match self {
-            ObstacleShape::Wall { normal, offset } => {
-                finite_point("normal", &normal)?;
-                if !offset.is_finite() {
-                    return Err(ErgError::NonFinite("offset"));
-                }
-                let n = normal.norm();
-                if n <= 1e-12 {
-                    return Err(ErgError::Invalid("wall normal must be non-zero".into()));
-                }
-                // n·p > d  ⇔  (n/|n|)·p > d/|n|
-                ObstacleShape::Wall { normal: normal / n, offset: offset / n }
-            }
+    /// Checks the parameters and returns the solid the shape is evaluated with (wall
+    /// normalised, bounding sphere and core length computed). The shape itself is
+    /// kept as the user gave it, so that [`Scene::update`] patches the user's values.
+    fn solid(&self) -> Result<Solid> {
+        let rounded = |r: Rounded| Solid::Rounded(r, r.bounding_sphere(), r.core.squared_length());
+        Ok(match *self {
+            ObstacleShape::Wall { normal, offset } => Solid::HalfSpace(unit_wall(&normal, offset)?),
             ObstacleShape::Sphere { center, radius } => {
                 finite_point("center", &center)?;
-                ObstacleShape::Sphere { center, radius: positive("radius", radius)? }
+                rounded(Rounded::sphere(center, positive("radius", radius)?))
             }
             ObstacleShape::Cylinder { p0, p1, radius } => {
                 distinct(&p0, &p1)?;
-                ObstacleShape::Cylinder { p0, p1, radius: positive("radius", radius)? }
+                rounded(Rounded::cylinder(p0, p1, positive("radius", radius)?))
             }
             ObstacleShape::Capsule { p0, p1, radius } => {
                 distinct(&p0, &p1)?;
-                ObstacleShape::Capsule { p0, p1, radius: positive("radius", radius)? }
+                rounded(Rounded::capsule(p0, p1, positive("radius", radius)?))
             }
             ObstacleShape::Box { pose, half_extents } => {
                 check_vector("pose", pose.rot.as_slice(), 9)?;
@@ -204,21 +228,9 @@ impl ObstacleShape {
                 if half_extents.iter().any(|&h| h <= 0.0) {
                     return Err(ErgError::Invalid(format!("half_extents must be > 0, got {half_extents:?}")));
                 }
-                ObstacleShape::Box { pose, half_extents }
+                rounded(Rounded::cuboid(&pose, half_extents))
             }
         })
-    }
-
-    /// The solid it is evaluated with.
-    fn solid(&self) -> Solid {
-        let rounded = |r: Rounded| Solid::Rounded(r, r.bounding_sphere(), r.core.squared_length());
-        match *self {
-            ObstacleShape::Wall { normal, offset } => Solid::HalfSpace(HalfSpace { normal, offset }),
-            ObstacleShape::Sphere { center, radius } => rounded(Rounded::sphere(center, radius)),
-            ObstacleShape::Cylinder { p0, p1, radius } => rounded(Rounded::cylinder(p0, p1, radius)),
-            ObstacleShape::Capsule { p0, p1, radius } => rounded(Rounded::capsule(p0, p1, radius)),
-            ObstacleShape::Box { pose, half_extents } => rounded(Rounded::cuboid(&pose, half_extents)),
-        }
     }
 
     /// The kind's name, for messages and plots.
@@ -282,10 +294,10 @@ impl ObstacleShape {
 }
 
 fn check_speed(speed: f64) -> Result<f64> {
-    if speed.is_finite() && speed >= 0.0 {
+    if speed >= 0.0 && speed <= MAX_MAGNITUDE {
         Ok(speed)
     } else {
-        Err(ErgError::Invalid(format!("speed must be finite and >= 0, got {speed}")))
+        Err(ErgError::Invalid(format!("speed must be >= 0 and <= {MAX_MAGNITUDE:e} m/s, got {speed}")))
     }
 }
 
@@ -299,36 +311,54 @@ impl Scene {
     ///
     /// # Arguments
     /// * `speed` - bound on the obstacle's speed (m/s), ≥ 0 (0: static).
-    /// * `exempt` - robot link names the obstacle ignores; checked against a robot when
-    ///   a distance workspace is synchronised with the scene.
+    /// * `exempt` - robot link names the obstacle ignores. The scene does not know the
+    ///   robot: a name no robot link has exempts nothing (the obstacle is checked
+    ///   against every shape, which is conservative), and
+    ///   [`unknown_exempt`](Scene::unknown_exempt) finds such names for a robot.
     /// * `group` - the DSM class.
     ///
     /// # Returns
     /// The new obstacle's id.
     pub fn add(&mut self, shape: ObstacleShape, speed: f64, exempt: Vec<String>, group: Group) -> Result<ObstacleId> {
-        let shape = shape.validated()?;
+        let solid = shape.solid()?;
         let speed = check_speed(speed)?;
         let id = self.next_id;
         self.next_id += 1;
-        self.obstacles.push(Obstacle { id, solid: shape.solid(), shape, speed, exempt, group });
+        self.obstacles.push(Obstacle { id, solid, shape, speed, exempt, group });
         self.stamp = new_stamp();
         Ok(id)
     }
 
     /// Moves or resizes obstacle `id` in place (its kind, group and exemptions stay).
+    /// The patch applies to the values as the user last gave them (a wall's normal is
+    /// not normalised in place, so repeating an update changes nothing). A limb of a
+    /// body is refused: [`update_body`](Scene::update_body) would overwrite it.
     ///
     /// # Performance
-    /// Linear search for `id`, then constant time; no allocation (except for an error
-    /// message), and the layout is unchanged.
+    /// Linear search for `id` (and among the bodies' limbs), then constant time; no
+    /// allocation (except for an error message), and the layout is unchanged.
     pub fn update(&mut self, id: ObstacleId, patch: &ObstaclePatch) -> Result<()> {
         let i = self.index_of(id)?;
+        if let Some(b) = self.bodies.iter().find(|b| b.members.contains(&id)) {
+            return Err(ErgError::Invalid(format!("obstacle {id} is a limb of person {}: move it with update_human", b.id)));
+        }
         let o = &mut self.obstacles[i];
-        let shape = o.shape.patched(patch)?.validated()?;
+        let shape = o.shape.patched(patch)?;
+        let solid = shape.solid()?;
         let speed = check_speed(patch.speed.unwrap_or(o.speed))?;
         o.shape = shape;
-        o.solid = shape.solid();
+        o.solid = solid;
         o.speed = speed;
         Ok(())
+    }
+
+    /// The first exemption that names no link of `model`, as `(obstacle id, link)`:
+    /// for the caller that knows the robot to refuse a typo (such a name exempts
+    /// nothing, see [`add`](Scene::add)).
+    pub fn unknown_exempt(&self, model: &Model) -> Option<(ObstacleId, &str)> {
+        self.obstacles.iter().find_map(|o| {
+            o.exempt.iter().find(|l| model.frames.iter().all(|f| f.name != **l)).map(|l| (o.id, l.as_str()))
+        })
     }
 
     /// Removes obstacle or body `id` (a body with all its limbs); the other ids stay
@@ -405,7 +435,7 @@ impl Scene {
         // Everything is checked before the first limb is added: a failed call leaves
         // the scene as it was.
         for limb in &body.limbs {
-            limb.shape(points).validated()?;
+            limb.shape(points).solid()?;
         }
         self.next_id += 1;
         for limb in &body.limbs {
@@ -425,12 +455,14 @@ impl Scene {
         let b = self.body_index(id)?;
         self.bodies[b].check_points(points)?;
         let (start, _) = self.limb_range(&self.bodies[b])?;
+        // Every limb is checked (bounded coordinates among others) before any moves.
+        for limb in &self.bodies[b].limbs {
+            limb.shape(points).solid()?;
+        }
         for (o, limb) in self.obstacles[start..].iter_mut().zip(&self.bodies[b].limbs) {
-            // check_points covers every check of ObstacleShape::validated for spheres
-            // and capsules (finite points, distinct ends; radius > 0 from add_body).
             let shape = limb.shape(points);
+            o.solid = shape.solid()?;
             o.shape = shape;
-            o.solid = shape.solid();
         }
         Ok(())
     }
