@@ -247,10 +247,11 @@ def test_exemptions_are_honoured(robot):
     full.add_wall((0, 0, -1), 0.0)
     assert robot.min_distance(benchmark.Q_START, full) == pytest.approx(-0.09, abs=1e-9)
     assert robot.min_distance(benchmark.Q_START, scene) > 0.0
-    bad = erg.Scene()
-    bad.add_sphere((1, 1, 1), 0.1, exempt=["no_such_link"])
-    with pytest.raises(ValueError, match="no_such_link"):
-        robot.distances(benchmark.Q_START, bad)
+    # A name the robot does not have exempts nothing (conservative; never an error
+    # inside the control loop).
+    typo = erg.Scene()
+    typo.add_wall((0, 0, -1), 0.0, exempt=["panda_lnk0"])
+    assert robot.min_distance(benchmark.Q_START, typo) == robot.min_distance(benchmark.Q_START, full)
 
 
 def test_update_moves_in_place(robot):

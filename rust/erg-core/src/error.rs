@@ -66,3 +66,16 @@ pub fn check_vector(what: &'static str, x: &[f64], n: usize) -> Result<()> {
     }
     Ok(())
 }
+
+/// Checks that a computed result is finite: finite inputs of extreme size (a speed of
+/// 1e300 rad/s) can overflow, and a NaN must never be handed on as a result.
+///
+/// # Arguments
+/// * `what` - the quantity, used in the error message.
+pub fn check_result<'a>(what: &str, x: &'a [f64]) -> Result<&'a [f64]> {
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(x)
+    } else {
+        Err(ErgError::Invalid(format!("{what} overflows for these inputs (a non-finite result): they are too large")))
+    }
+}

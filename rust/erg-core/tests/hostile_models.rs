@@ -141,8 +141,9 @@ fn deep_xml_nesting_is_refused_quickly() {
     // Shallow extensions (a Gazebo block a few levels deep) are fine, and so are
     // markup-like characters in comments and attribute values.
     load(&nested(10)).unwrap();
-    let tricky = arm(Some(("<robot name=\"r\">", "<?xml version=\"1.0\"?><!-- <a><a><a> --><robot name=\"r<a>\">")));
-    assert_eq!(load(&tricky).unwrap().name, "r<a>");
+    let opens = "<a>".repeat(100);
+    let tricky = arm(Some(("<robot name=\"r\">", &format!("<?xml version=\"1.0\"?><!-- {opens} --><robot name=\"r/>\">"))));
+    assert_eq!(load(&tricky).unwrap().name, "r/>");
 }
 
 fn chain(n: usize, kind: &str) -> String {

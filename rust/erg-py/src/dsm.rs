@@ -137,7 +137,7 @@ impl Dsm {
 }
 
 /// The class names as Python strings, made once (the report is built every tick).
-static CLASS_NAMES: PyOnceLock<[Py<PyString>; 9]> = PyOnceLock::new();
+static CLASS_NAMES: PyOnceLock<[Py<PyString>; CLASSES.len()]> = PyOnceLock::new();
 
 impl Dsm {
     fn report_dict<'py>(&self, py: Python<'py>, r: &DsmReport, elapsed: f64) -> Result<Bound<'py, PyDict>> {

@@ -1,4 +1,4 @@
-use crate::error::{check_vector, Result};
+use crate::error::{check_result, check_vector, Result};
 use crate::model::{Data, Model};
 
 use super::{forward_kinematics_impl, world_inertias_impl};
@@ -9,7 +9,8 @@ use super::{forward_kinematics_impl, world_inertias_impl};
 /// * `q` - joint positions, dimension `nq`.
 ///
 /// # Returns
-/// `data.mass_matrix`, `nq × nq` row-major, full symmetric.
+/// `data.mass_matrix`, `nq × nq` row-major, full symmetric; an error if it is not
+/// finite.
 ///
 /// # Performance
 /// Composite inertias summed at the world origin (no frame changes), then one
@@ -18,7 +19,7 @@ pub fn mass_matrix<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> Result<&
     check_vector("q", q, model.nq())?;
     composite_at(model, data, q);
     crba_impl(model, data);
-    Ok(&data.mass_matrix)
+    check_result("the mass matrix", &data.mass_matrix)
 }
 
 /// Forward kinematics at `q`, then the body and composite (subtree) inertias at the

@@ -1,4 +1,4 @@
-use crate::error::{check_vector, Result};
+use crate::error::{check_result, check_vector, Result};
 use crate::model::{Data, Model};
 
 use super::{cholesky_factor, cholesky_solve, composite_at, crba_impl, gravity_impl, rnea_impl};
@@ -12,7 +12,7 @@ use super::{cholesky_factor, cholesky_solve, composite_at, crba_impl, gravity_im
 /// * `q`, `dq`, `tau` - positions, velocities, joint torques, dimension `nq` each.
 ///
 /// # Returns
-/// `data.ddq`, dimension `nq`.
+/// `data.ddq`, dimension `nq`; an error if it is not finite.
 pub fn forward_dynamics<'a>(
     model: &Model,
     data: &'a mut Data,
@@ -31,7 +31,7 @@ pub fn forward_dynamics<'a>(
         data.ddq[i] = tau[i] - data.tau[i];
     }
     solve_ddq_impl(model, data)?;
-    Ok(&data.ddq)
+    check_result("the joint acceleration", &data.ddq)
 }
 
 /// Mass matrix from the composite inertias (after `composite_impl`), then

@@ -1,4 +1,4 @@
-use crate::error::{check_vector, Result};
+use crate::error::{check_result, check_vector, Result};
 use crate::model::{Data, Model};
 use crate::spatial::Force;
 
@@ -10,7 +10,7 @@ use super::composite_at;
 /// * `q` - joint positions, dimension `nq`.
 ///
 /// # Returns
-/// `data.gravity`, dimension `nq`.
+/// `data.gravity`, dimension `nq`; an error if it is not finite.
 ///
 /// # Performance
 /// Forward kinematics and the composite inertias (shared with CRBA), then one spatial
@@ -19,7 +19,7 @@ pub fn gravity<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> Result<&'a [
     check_vector("q", q, model.nq())?;
     composite_at(model, data, q);
     gravity_impl(model, data);
-    Ok(&data.gravity)
+    check_result("the gravity torque", &data.gravity)
 }
 
 /// Gravity torques after `composite_impl`, into `data.gravity`.

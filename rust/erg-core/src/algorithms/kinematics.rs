@@ -1,6 +1,6 @@
 use nalgebra::Vector3;
 
-use crate::error::{check_vector, ErgError, Result};
+use crate::error::{check_result, check_vector, ErgError, Result};
 use crate::model::{Data, JointKind, Model};
 use crate::spatial::{Motion, Pose, WorldInertia};
 
@@ -14,6 +14,10 @@ use crate::spatial::{Motion, Pose, WorldInertia};
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<()> {
     check_vector("q", q, model.nq())?;
     forward_kinematics_impl(model, data, q);
+    // A prismatic coordinate of 1e300 m overflows the poses below it.
+    for p in &data.body_poses {
+        check_result("the forward kinematics", p.trans.as_slice())?;
+    }
     Ok(())
 }
 
@@ -70,7 +74,7 @@ pub fn frame_placement(model: &Model, data: &Data, frame: usize) -> Result<Pose>
 pub fn frame_jacobian<'a>(model: &Model, data: &'a mut Data, frame: usize) -> Result<&'a [f64]> {
     let origin = frame_placement(model, data, frame)?.trans;
     frame_jacobian_impl(model, data, model.frames[frame].body, &origin);
-    Ok(&data.jacobian)
+    check_result("the frame Jacobian", &data.jacobian)
 }
 
 /// Jacobian of the body point `point` (world coordinates) of body `body` into

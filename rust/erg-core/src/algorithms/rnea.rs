@@ -1,4 +1,4 @@
-use crate::error::{check_vector, Result};
+use crate::error::{check_result, check_vector, Result};
 use crate::model::{Data, Model};
 use crate::spatial::Motion;
 
@@ -11,7 +11,7 @@ use super::{composite_at, gravity_impl};
 /// * `q`, `dq`, `ddq` - positions, velocities, accelerations, dimension `nq` each.
 ///
 /// # Returns
-/// `data.tau`, dimension `nq`.
+/// `data.tau`, dimension `nq`; an error if it is not finite.
 ///
 /// # Performance
 /// O(nq), in world coordinates at the world origin so that no frame change is needed
@@ -24,13 +24,13 @@ pub fn rnea<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &[f64], ddq: &
     composite_at(model, data, q);
     gravity_impl(model, data);
     rnea_impl(model, data, dq, Some(ddq));
-    Ok(&data.tau)
+    check_result("the inverse dynamics torque", &data.tau)
 }
 
 /// Nonlinear effects `C(q, q̇) q̇ + g(q)` (RNEA with `q̈ = 0`).
 ///
 /// # Returns
-/// `data.nle`, dimension `nq`.
+/// `data.nle`, dimension `nq`; an error if it is not finite.
 pub fn nonlinear_effects<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &[f64]) -> Result<&'a [f64]> {
     let n = model.nq();
     check_vector("q", q, n)?;
@@ -39,7 +39,7 @@ pub fn nonlinear_effects<'a>(model: &Model, data: &'a mut Data, q: &[f64], dq: &
     gravity_impl(model, data);
     rnea_impl(model, data, dq, None);
     data.nle.copy_from_slice(&data.tau);
-    Ok(&data.nle)
+    check_result("the nonlinear effects", &data.nle)
 }
 
 /// RNEA after `gravity_impl`; `ddq = None` means zero acceleration. Writes `data.tau`.

@@ -591,10 +591,12 @@ pub(crate) trait Prediction: std::fmt::Debug + Send + Sync {
     fn point_velocity(&self, b: usize, point: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>);
     /// The kinetic energy `½ q̇ᵀ M q̇` at the last `sample`.
     fn kinetic_energy(&self) -> f64;
+    /// Whether the mass matrix of the last `sample` is positive definite (factorised).
+    fn factored(&self) -> bool;
     /// One symplectic-Euler step of length `dt` from the last `sample`:
-    /// `q̇ += dt q̈`, then `q += dt q̇`. An error if the mass matrix is not positive
-    /// definite.
-    fn advance(&mut self, dt: f64) -> Result<()>;
+    /// `q̇ += dt q̈`, then `q += dt q̇`; false (and no step) if the mass matrix is not
+    /// positive definite.
+    fn advance(&mut self, dt: f64) -> bool;
     /// Positions, velocities and PD+g torques `τ = K_P (q_v − q) − K_D q̇ + g(q)` of the
     /// current sample, `nq` each.
     fn state(&self) -> (&[f64], &[f64], &[f64]);
@@ -665,7 +667,11 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
         e
     }
 
-    fn advance(&mut self, dt: f64) -> Result<()> {
+    fn factored(&self) -> bool {
+        self.factored
+    }
+
+    fn advance(&mut self, dt: f64) -> bool {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: as in `sample`.
@@ -698,7 +704,7 @@ impl<const L: usize> ClosedLoop<L> {
     /// [`Prediction::advance`] compiled for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn advance_avx2(&mut self, dt: f64) -> Result<()> {
+    unsafe fn advance_avx2(&mut self, dt: f64) -> bool {
         self.advance_lanes(dt)
     }
 
@@ -713,9 +719,9 @@ impl<const L: usize> ClosedLoop<L> {
     }
 
     #[inline(always)]
-    fn advance_lanes(&mut self, dt: f64) -> Result<()> {
+    fn advance_lanes(&mut self, dt: f64) -> bool {
         if !self.factored {
-            return Err(ErgError::Invalid("the mass matrix is not positive definite (a joint moves no mass?)".into()));
+            return false;
         }
         self.back_substitute();
         let mut big = 0.0f64;
@@ -739,7 +745,7 @@ impl<const L: usize> ClosedLoop<L> {
             // Also a NaN step (a diverged prediction): the state carries the NaN on.
             self.exact_angles();
         }
-        Ok(())
+        true
     }
 }
 
@@ -767,7 +773,7 @@ mod tests {
             c.reset(&[0.2, 0.1, -0.4], &[0.5, -0.2, 1.0], &[1.0, -0.2, 0.3]);
             for _ in 0..300 {
                 c.sample();
-                c.advance(1e-3).unwrap();
+                assert!(c.advance(1e-3));
             }
             c.sample();
         }

@@ -6,7 +6,7 @@ use super::report::{Class, DsmReport, CLASSES};
 use super::settings::{DsmSettings, EnergyMax, Mode};
 use super::closed_loop::{prediction, Prediction};
 use crate::algorithms::forward_kinematics_impl;
-use crate::error::{check_vector, Result};
+use crate::error::{check_vector, ErgError, Result};
 use crate::geometry::{min_distances, DistanceWorkspace, Group, MinPair, PerClass, RobotGeometry, Scene};
 use crate::model::{Data, Model};
 
@@ -40,6 +40,16 @@ pub struct Dsm {
     self_lever_sum: f64,
     bounds: DistanceBounds,
     trajectory: Trajectory,
+}
+
+/// Beyond this joint speed (rad/s or m/s) no robot moves: the prediction's integration
+/// has blown up (gains too stiff for its step, see `gain_stability`).
+const DIVERGED_SPEED: f64 = 1e4;
+
+/// Whether a predicted sample is one no closed loop reaches: a non-finite position or
+/// torque, or a speed beyond [`DIVERGED_SPEED`].
+fn diverged(q: &[f64], dq: &[f64], tau: &[f64]) -> bool {
+    !(q.iter().chain(tau).all(|v| v.is_finite()) && dq.iter().all(|v| v.abs() <= DIVERGED_SPEED))
 }
 
 /// Stands in when no scene is given: self-collisions are still checked.
@@ -132,6 +142,13 @@ impl Dsm {
     /// * `q_v` - the applied reference, dimension `nq`.
     /// * `record` - also store the predicted trajectory ([`Dsm::trajectory`]).
     ///
+    /// # Returns
+    /// The report. A prediction that diverges (a non-finite state or torque, a joint
+    /// speed beyond 1e4, or a mass matrix the blown-up state made singular) gives
+    /// Δ = 0 limited by [`Class::Diverged`], and, if recorded, NaN samples from there
+    /// on. An error only for bad inputs or a mass matrix that is not positive definite
+    /// at the measured configuration.
+    ///
     /// # Performance
     /// `N + 1` samples of the closed loop's structure-of-arrays dynamics (kinematics,
     /// inertias, gravity, Newton–Euler, mass matrix and its `L D Lᵀ` factors, about
@@ -183,13 +200,30 @@ impl Dsm {
             s.humans.kappa,
             s.self_collision.kappa,
         ];
-        let mut energy_terminal = 0.0;
+        let mut energy_terminal = f64::NAN;
+        let mut diverged_at = None;
         // Fast mode: each distance class's carried bound at the last check sample.
         let mut at_check = [f64::NEG_INFINITY; 3];
         for k in 0..=steps {
             let t = k as f64 * dt;
             self.prediction.sample();
             let (q_k, dq_k, tau_k) = self.prediction.state();
+            if !self.prediction.factored() && k == 0 {
+                // At the measured state the model itself is at fault, not the integration.
+                return Err(ErgError::Invalid(
+                    "the mass matrix is not positive definite at the measured configuration (a joint moves no mass?)".into(),
+                ));
+            }
+            if !self.prediction.factored() || diverged(q_k, dq_k, tau_k) {
+                diverged_at = Some(k);
+                if record {
+                    self.trajectory.t[k..].iter_mut().enumerate().for_each(|(i, t)| *t = (k + i) as f64 * dt);
+                    for x in [&mut self.trajectory.q, &mut self.trajectory.dq, &mut self.trajectory.tau] {
+                        x[k * n..].fill(f64::NAN);
+                    }
+                }
+                break;
+            }
             let [m_tau, m_pos, m_spd] = self.prediction.margins();
             run[Class::Torque.index()].update(m_tau - s.torque.delta, k, None);
             run[Class::JointPosition.index()].update(m_pos - s.joint_position.delta, k, None);
@@ -264,13 +298,14 @@ impl Dsm {
                 energy_terminal = self.prediction.kinetic_energy() + potential;
                 break;
             }
-            self.prediction.advance(dt)?;
+            let advanced = self.prediction.advance(dt);
+            debug_assert!(advanced, "the factorisation was checked at this sample");
         }
         let mut report = DsmReport {
             delta: 0.0,
-            class_delta: [f64::INFINITY; 9],
-            class_sample: [0; 9],
-            class_pair: [None; 9],
+            class_delta: [f64::INFINITY; CLASSES.len()],
+            class_sample: [0; CLASSES.len()],
+            class_pair: [None; CLASSES.len()],
             limiting: Class::Terminal,
             energy_max,
             energy_terminal,
@@ -283,9 +318,17 @@ impl Dsm {
             report.class_sample[c] = r.sample;
             report.class_pair[c] = r.pair;
         }
+        report.class_sample[Class::Terminal.index()] = steps;
+        if let Some(k) = diverged_at {
+            // No terminal sample to judge; the other classes keep their minima up to
+            // the divergence, for the record.
+            report.class_delta[Class::Diverged.index()] = f64::NEG_INFINITY;
+            report.class_sample[Class::Diverged.index()] = k;
+            report.limiting = Class::Diverged;
+            return Ok(report);
+        }
         let terminal = s.terminal_kappa * (energy_max - energy_terminal);
         report.class_delta[Class::Terminal.index()] = if terminal.is_nan() { f64::NEG_INFINITY } else { terminal };
-        report.class_sample[Class::Terminal.index()] = steps;
         let mut best = f64::INFINITY;
         for c in CLASSES {
             if report.class_delta[c.index()] < best {

@@ -19,10 +19,14 @@ pub enum Class {
     SelfCollision,
     /// The terminal energy (invariance) condition.
     Terminal,
+    /// The prediction itself diverged (a non-finite or exploding state, or a mass
+    /// matrix the blown-up state made singular): Δ = 0, and nothing else is judged.
+    /// Its `Δ_c` is `+inf` otherwise, `−inf` when it limits.
+    Diverged,
 }
 
 /// Every class, in reporting order (ties in the limiting class go to the first).
-pub const CLASSES: [Class; 9] = [
+pub const CLASSES: [Class; 10] = [
     Class::Torque,
     Class::JointPosition,
     Class::JointSpeed,
@@ -32,6 +36,7 @@ pub const CLASSES: [Class; 9] = [
     Class::Humans,
     Class::SelfCollision,
     Class::Terminal,
+    Class::Diverged,
 ];
 
 impl Class {
@@ -47,6 +52,7 @@ impl Class {
             Class::Humans => "humans",
             Class::SelfCollision => "self_collision",
             Class::Terminal => "terminal",
+            Class::Diverged => "diverged",
         }
     }
 
@@ -63,17 +69,19 @@ pub struct DsmReport {
     pub delta: f64,
     /// `Δ_c = κ_c min_k margin_c(k)` per class, in [`CLASSES`] order; `+inf` for a class
     /// with nothing to check (no obstacle, say).
-    pub class_delta: [f64; 9],
-    /// Per class, the first sample attaining its minimum.
-    pub class_sample: [usize; 9],
+    pub class_delta: [f64; CLASSES.len()],
+    /// Per class, the first sample attaining its minimum (for
+    /// [`Class::Diverged`], the first diverged sample).
+    pub class_sample: [usize; CLASSES.len()],
     /// Per distance class, the pair attaining the minimum (index into the distance
     /// workspace's pairs); `None` elsewhere.
-    pub class_pair: [Option<usize>; 9],
+    pub class_pair: [Option<usize>; CLASSES.len()],
     /// The class that limits Δ (first minimum of `class_delta`).
     pub limiting: Class,
     /// The energy threshold `E_max` used (J).
     pub energy_max: f64,
-    /// The predicted closed-loop energy at the last sample (J).
+    /// The predicted closed-loop energy at the last sample (J); NaN if the prediction
+    /// diverged before it.
     pub energy_terminal: f64,
     /// Number of samples `N + 1`.
     pub samples: usize,

@@ -448,6 +448,28 @@ mod tests {
     </robot>"#;
 
     #[test]
+    fn a_nan_distance_counts_as_minus_infinity() {
+        let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
+        let geometry = RobotGeometry::new(&model, None).unwrap();
+        let mut scene = Scene::new();
+        let v = Vector3::new;
+        scene.add(ObstacleShape::Sphere { center: v(3.0, 0.0, 0.0), radius: 0.1 }, 0.0, vec![], Group::Obstacle).unwrap();
+        scene.add(ObstacleShape::Sphere { center: v(5.0, 0.0, 0.0), radius: 0.1 }, 0.0, vec![], Group::Human).unwrap();
+        let mut data = Data::new(&model);
+        forward_kinematics(&model, &mut data, &[0.4, 0.9, 0.1, -1.2, 0.7]).unwrap();
+        let mut ws = DistanceWorkspace::new(&model, &geometry);
+        let inf = PerClass { obstacles: f64::INFINITY, humans: f64::INFINITY, self_collision: f64::INFINITY };
+        let before = min_distances(&model, &data, &geometry, &scene, &mut ws, 0.0, &inf).unwrap();
+        assert!(before.obstacles.value.is_finite() && before.humans.value.is_finite());
+        let nan = Rounded::sphere(v(f64::NAN, 0.0, 0.0), 0.1);
+        scene.obstacles_mut()[1].solid = Solid::Rounded(nan, nan.bounding_sphere(), nan.core.squared_length());
+        let after = min_distances(&model, &data, &geometry, &scene, &mut ws, 0.0, &inf).unwrap();
+        assert_eq!(after.humans.value, f64::NEG_INFINITY);
+        assert!(after.humans.pair.is_some());
+        assert_eq!(after.obstacles, before.obstacles);
+    }
+
+    #[test]
     fn portable_and_avx2_gradients_agree() {
         let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
         let geometry = RobotGeometry::new(&model, None).unwrap();

@@ -391,6 +391,12 @@ impl Scene {
         &self.obstacles
     }
 
+    /// For tests that need a solid no validated shape gives (a NaN centre).
+    #[cfg(test)]
+    pub(crate) fn obstacles_mut(&mut self) -> &mut [Obstacle] {
+        &mut self.obstacles
+    }
+
     /// Number of obstacles.
     pub fn len(&self) -> usize {
         self.obstacles.len()

@@ -2,6 +2,7 @@ use std::path::PathBuf;
 
 use nalgebra::Vector3;
 
+use super::MAX_MAGNITUDE;
 use crate::error::{check_vector, ErgError, Result};
 use crate::spatial::{Inertia, Pose};
 
@@ -153,16 +154,23 @@ impl Model {
     /// A new model with a rigid payload fixed to the end-effector frame's body.
     ///
     /// # Arguments
-    /// * `mass` - payload mass (kg), ≥ 0.
+    /// * `mass` - payload mass (kg), ≥ 0 (all three at most
+    ///   [`MAX_MAGNITUDE`](super::MAX_MAGNITUDE) in magnitude).
     /// * `com` - payload centre of mass in the end-effector frame (m).
     /// * `rot_inertia` - rotational inertia about the centre of mass, end-effector axes
     ///   (kg·m²), row-major 3×3, symmetric positive semi-definite.
     pub fn with_payload(&self, mass: f64, com: [f64; 3], rot_inertia: [f64; 9]) -> Result<Model> {
-        if !mass.is_finite() || mass < 0.0 {
-            return Err(ErgError::Invalid(format!("payload mass must be finite and >= 0, got {mass}")));
+        if !(mass >= 0.0 && mass <= MAX_MAGNITUDE) {
+            return Err(ErgError::Invalid(format!("payload mass must be >= 0 and <= {MAX_MAGNITUDE:e} kg, got {mass}")));
         }
         check_vector("payload com", &com, 3)?;
         check_vector("payload inertia", &rot_inertia, 9)?;
+        // Bounded like a URDF's numbers, so that the dynamics cannot overflow.
+        for (what, v) in [("payload com", &com[..]), ("payload inertia", &rot_inertia[..])] {
+            if v.iter().any(|x| x.abs() > MAX_MAGNITUDE) {
+                return Err(ErgError::Invalid(format!("{what} entries must be at most {MAX_MAGNITUDE:e} in magnitude, got {v:?}")));
+            }
+        }
         let i = nalgebra::Matrix3::from_row_slice(&rot_inertia);
         if (i - i.transpose()).amax() > 1e-12 * (1.0 + i.amax()) {
             return Err(ErgError::Invalid("payload inertia must be symmetric".into()));

@@ -297,7 +297,7 @@ fn place_link(
     let axis = axis.normalize();
     if let Some((_, value)) = locked.iter().find(|(n, _)| n == &j.name) {
         if !value.is_finite() {
-            return Err(ErgError::Invalid(format!("locked joint '{}' has a non-finite value {value}", j.name)));
+            return Err(ErgError::Invalid(format!("locked joint value of '{}' must be finite, got {value}", j.name)));
         }
         let motion = match kind {
             JointKind::Revolute => Pose { rot: Pose::rotation(&axis, *value), trans: Vector3::zeros() },
