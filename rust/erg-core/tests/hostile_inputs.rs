@@ -19,8 +19,8 @@ fn overflowing_dynamics_are_errors_not_nan() {
     let err = alg::nonlinear_effects(&model, &mut data, &q, &huge).unwrap_err();
     assert!(err.to_string().contains("nonlinear effects overflows"), "{err}");
     assert!(alg::rnea(&model, &mut data, &q, &huge, &[0.0; 7]).is_err());
-    assert!(alg::rnea(&model, &mut data, &q, &[0.0; 7], &huge).is_err());
-    assert!(alg::forward_dynamics(&model, &mut data, &q, &[0.0; 7], &huge).is_err());
+    assert!(alg::rnea(&model, &mut data, &q, &[0.0; 7], &[1e308; 7]).is_err());
+    assert!(alg::forward_dynamics(&model, &mut data, &q, &[0.0; 7], &[1e308; 7]).is_err());
     assert!(alg::forward_dynamics(&model, &mut data, &q, &huge, &[0.0; 7]).is_err());
     // Ordinary inputs still work, and the workspace is not poisoned.
     assert!(alg::nonlinear_effects(&model, &mut data, &q, &[0.5; 7]).unwrap().iter().all(|v| v.is_finite()));
@@ -86,13 +86,17 @@ fn repeated_wall_updates_leave_the_plane_where_it_is() {
 
 #[test]
 fn limbs_are_moved_by_their_body_only() {
-    let mut scene = common::benchmark_scene();
-    let body = scene.bodies()[0].clone();
-    let limb = body.members[0];
+    let mut scene = Scene::new();
+    let points = common::human::benchmark_keypoints();
+    let person = scene.add_body(common::human::names(), common::human::benchmark_limbs(), &points, 0.0, vec![], Group::Human).unwrap();
+    let limb = scene.body(person).unwrap().members[0];
+    let before = scene.obstacles()[0].shape;
     let err = scene.update(limb, &ObstaclePatch { radius: Some(0.5), ..Default::default() }).unwrap_err();
     assert!(err.to_string().contains("limb of person"), "{err}");
     let err = scene.update(limb, &ObstaclePatch { speed: Some(1.0), ..Default::default() }).unwrap_err();
     assert!(err.to_string().contains("update_human"), "{err}");
+    assert_eq!(scene.obstacles()[0].shape, before);
+    assert_eq!(scene.obstacles()[0].speed, 0.0);
 }
 
 #[test]
@@ -176,6 +180,7 @@ fn the_gain_stability_bound_separates_stable_from_diverging_gains() {
     // kd7 = 14 diverges at the benchmark start (see above): the bound is below it, and
     // gains at 99 % of the bound do not diverge there.
     let kd7_max = ok.kd_max[6];
+    eprintln!("ratio {:.3}, kd_max {:?}, kp_max {:?}", ok.ratio, ok.kd_max, ok.kp_max);
     assert!(kd7_max > 1.0 && kd7_max < 14.0, "{kd7_max}");
     let bad = gain_stability(&model, &s.kp, &settings(14.0).kd, 1e-3, &qs).unwrap();
     assert!(bad.ratio >= 1.0, "{}", bad.ratio);

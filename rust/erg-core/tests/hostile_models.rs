@@ -90,9 +90,10 @@ fn non_physical_inertias_are_refused() {
     refused(&arm(Some(("izz=\"0.01\"", "izz=\"0.03\""))), &["link 'a'", "triangle inequality"]);
     // An off-diagonal term large enough to make the tensor indefinite.
     refused(&arm(Some(("ixy=\"0\"", "ixy=\"0.02\""))), &["link 'a'", "positive semi-definite"]);
-    // On the boundary (a thin rod: 0.01 + 0.01 = 0.02) and within the tolerance: accepted.
+    // On the boundary (a thin rod: 0.01 + 0.01 = 0.02) and within the tolerance that
+    // published URDFs need (0.024: 9 % of the trace over): accepted.
     load(&arm(Some(("izz=\"0.01\"", "izz=\"0.02\"")))).unwrap();
-    load(&arm(Some(("izz=\"0.01\"", "izz=\"0.02001\"")))).unwrap();
+    load(&arm(Some(("izz=\"0.01\"", "izz=\"0.024\"")))).unwrap();
     // A fixed-base link's inertia never enters the dynamics: placeholder values pass.
     let xml = arm(Some(("<link name=\"base\"/>", r#"<link name="base"><inertial><mass value="1e-6"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="3e-6"/></inertial></link>"#)));
     load(&xml).unwrap();

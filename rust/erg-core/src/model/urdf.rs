@@ -37,9 +37,14 @@ pub const MAX_COLLISIONS: usize = 512;
 /// from its own numbers.
 pub const MAX_MAGNITUDE: f64 = 1e9;
 
-/// Relative tolerance of the inertia checks (of the principal moments' sum): CAD
-/// exports round their tensors, and Panda's, UR5's, Kinova's, xArm's and Z1's pass.
+/// Relative tolerance of the positive semi-definiteness check (of the principal
+/// moments' sum): CAD exports round their tensors.
 const INERTIA_TOLERANCE: f64 = 1e-3;
+/// Relative tolerance of the triangle-inequality check (of the principal moments'
+/// sum). Published URDFs miss it by a few percent (the Allegro hand's finger links by
+/// 11 %, which the rollout tests use), which does no numerical harm, unlike an
+/// indefinite tensor; a larger excess is refused as a broken tensor.
+const TRIANGLE_TOLERANCE: f64 = 0.15;
 /// Absolute tolerance of the inertia checks (kg·m²): all-zero tensors written with
 /// rounding noise (1e-20) are zero.
 const INERTIA_FLOOR: f64 = 1e-12;
@@ -160,14 +165,14 @@ fn link_inertia(link: &urdf_rs::Link, moves: bool) -> Result<Inertia> {
     if moves {
         let mut p = local.symmetric_eigenvalues();
         p.as_mut_slice().sort_by(f64::total_cmp);
-        let tol = INERTIA_TOLERANCE * p.iter().map(|x| x.abs()).sum::<f64>() + INERTIA_FLOOR;
-        if p[0] < -tol {
+        let sum = p.iter().map(|x| x.abs()).sum::<f64>();
+        if p[0] < -(INERTIA_TOLERANCE * sum + INERTIA_FLOOR) {
             return Err(ErgError::Urdf(format!(
                 "{owner} <inertia> is not positive semi-definite (principal moments {:.3e}, {:.3e}, {:.3e} kg·m²)",
                 p[0], p[1], p[2]
             )));
         }
-        if p[2] > p[0] + p[1] + tol {
+        if p[2] > p[0] + p[1] + TRIANGLE_TOLERANCE * sum + INERTIA_FLOOR {
             return Err(ErgError::Urdf(format!(
                 "{owner} <inertia> principal moments {:.3e}, {:.3e}, {:.3e} kg·m² violate the triangle inequality \
                  (the largest exceeds the sum of the others): no rigid body has them",
@@ -242,12 +247,13 @@ impl Model {
     /// relative resource paths are resolved against.
     ///
     /// Refused, with an error naming the element and attribute: XML nested deeper than
-    /// [`MAX_XML_DEPTH`]; more than [`MAX_LINKS`] links or joints, [`MAX_JOINTS`] actuated joints or
-    /// [`MAX_COLLISIONS`] collisions; a number that is not finite or exceeds
-    /// [`MAX_MAGNITUDE`]; a negative effort or velocity limit (0 means unspecified);
-    /// a negative mass; a moving link's inertia that is not positive semi-definite or
-    /// violates the triangle inequality (beyond a 0.1 % tolerance); duplicate link or
-    /// joint names; a locked joint that is unknown or fixed.
+    /// [`MAX_XML_DEPTH`]; more than [`MAX_LINKS`] links or joints, [`MAX_JOINTS`]
+    /// actuated joints or [`MAX_COLLISIONS`] collisions; a number that is not finite or
+    /// exceeds [`MAX_MAGNITUDE`]; a negative effort or velocity limit (0 means
+    /// unspecified); a negative mass; a moving link's inertia that is not positive
+    /// semi-definite (beyond 0.1 % of its trace) or violates the triangle inequality
+    /// (beyond 15 %); duplicate link or joint names; a locked joint that is unknown or
+    /// fixed.
     pub fn from_urdf_str(
         xml: &str,
         base_dir: Option<&Path>,
