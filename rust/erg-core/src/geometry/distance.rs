@@ -8,7 +8,7 @@ use super::primitive::{BoundingSphere, Rounded};
 use super::robot::{place_shapes, RobotGeometry};
 use super::scene::{Group, ObstacleId, Scene, Solid};
 use super::segment::SquaredLength;
-use crate::error::{ErgError, Result};
+use crate::error::Result;
 use crate::model::{Data, Model};
 
 /// What a robot shape is paired with.
@@ -84,8 +84,8 @@ impl<T> PerClass<T> {
 /// The minimum of a class and the pair that attains it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MinPair {
-    /// Minimum over the class's evaluated pairs of `distance − speed · t` (m);
-    /// `+inf` when no pair was evaluated.
+    /// Minimum over the class's evaluated pairs of `distance − speed · t` (m), a NaN
+    /// counted as `−inf`; `+inf` when no pair was evaluated.
     pub value: f64,
     /// Index into [`DistanceWorkspace::pairs`] of the minimising pair.
     pub pair: Option<usize>,
@@ -150,17 +150,15 @@ impl DistanceWorkspace {
     /// it does not exempt (shape order), then the self pairs. A no-op if the scene's
     /// layout is the one already laid out.
     ///
-    /// # Returns
-    /// An error if an obstacle exempts a link the robot does not have.
-    pub fn sync(&mut self, model: &Model, geometry: &RobotGeometry, scene: &Scene) -> Result<()> {
+    /// An exempted name that is no link of the robot exempts nothing: a typo in a
+    /// perception thread must not stop the control loop, and checking more pairs is
+    /// conservative. [`Scene::unknown_exempt`] finds such names.
+    pub fn sync(&mut self, _model: &Model, geometry: &RobotGeometry, scene: &Scene) -> Result<()> {
         if self.layout == Some(scene.layout_stamp()) {
             return Ok(());
         }
         let mut pairs = Vec::new();
         for (index, o) in scene.obstacles().iter().enumerate() {
-            if let Some(bad) = o.exempt.iter().find(|l| model.frames.iter().all(|f| f.name != **l)) {
-                return Err(ErgError::Invalid(format!("obstacle {} exempts unknown link '{bad}'", o.id)));
-            }
             let kind = PairKind::Obstacle { index, id: o.id, group: o.group };
             pairs.extend(
                 (0..geometry.shapes.len())
@@ -418,8 +416,9 @@ pub fn min_distances(
         }
         let value = ws.pair_value(scene, k, t);
         let slot = best.get_mut(&kind);
-        if value < slot.value {
-            *slot = MinPair { value, pair: Some(k) };
+        // A NaN distance (a degenerate contact) counts as −∞: an obstacle never vanishes.
+        if !(value >= slot.value) {
+            *slot = MinPair { value: if value.is_nan() { f64::NEG_INFINITY } else { value }, pair: Some(k) };
         }
     }
     Ok(best)
@@ -447,6 +446,28 @@ mod tests {
       <joint name="j4" type="revolute"><parent link="c"/><child link="d"/><origin xyz="0.35 0 0"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
       <joint name="j5" type="revolute"><parent link="d"/><child link="e"/><origin xyz="0 0 -0.15"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
     </robot>"#;
+
+    #[test]
+    fn a_nan_distance_counts_as_minus_infinity() {
+        let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
+        let geometry = RobotGeometry::new(&model, None).unwrap();
+        let mut scene = Scene::new();
+        let v = Vector3::new;
+        scene.add(ObstacleShape::Sphere { center: v(3.0, 0.0, 0.0), radius: 0.1 }, 0.0, vec![], Group::Obstacle).unwrap();
+        scene.add(ObstacleShape::Sphere { center: v(5.0, 0.0, 0.0), radius: 0.1 }, 0.0, vec![], Group::Human).unwrap();
+        let mut data = Data::new(&model);
+        forward_kinematics(&model, &mut data, &[0.4, 0.9, 0.1, -1.2, 0.7]).unwrap();
+        let mut ws = DistanceWorkspace::new(&model, &geometry);
+        let inf = PerClass { obstacles: f64::INFINITY, humans: f64::INFINITY, self_collision: f64::INFINITY };
+        let before = min_distances(&model, &data, &geometry, &scene, &mut ws, 0.0, &inf).unwrap();
+        assert!(before.obstacles.value.is_finite() && before.humans.value.is_finite());
+        let nan = Rounded::sphere(v(f64::NAN, 0.0, 0.0), 0.1);
+        scene.obstacles_mut()[1].solid = Solid::Rounded(nan, nan.bounding_sphere(), nan.core.squared_length());
+        let after = min_distances(&model, &data, &geometry, &scene, &mut ws, 0.0, &inf).unwrap();
+        assert_eq!(after.humans.value, f64::NEG_INFINITY);
+        assert!(after.humans.pair.is_some());
+        assert_eq!(after.obstacles, before.obstacles);
+    }
 
     #[test]
     fn portable_and_avx2_gradients_agree() {
