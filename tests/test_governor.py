@@ -24,9 +24,9 @@ import pinocchio as pin
 import pytest
 
 import erg
-import reference_dsm
 from erg import benchmark, scenes
 from erg.plant import Plant
+from safety_monitor import Report, SafetyMonitor
 
 DT = 1e-3
 Q_START = np.array(benchmark.Q_START)
@@ -42,35 +42,6 @@ WORKERS = max(2, min(4, os.cpu_count() or 1))
 # -- the harness -------------------------------------------------------------------------
 
 
-class CoalMonitor:
-    """Smallest signed distance of every robot–obstacle and self pair, with coal.
-
-    GJK runs at 1e-8 instead of the reference's 1e-12, at which it sometimes fails outright
-    on these trajectories; 1e-8 m of distance error is immaterial to a penetration check.
-    coal is not known to be thread-safe, so the monitors of all threads take turns.
-    """
-
-    lock = threading.Lock()
-
-    def __init__(self, obstacles):
-        self.ref = reference_dsm.ReferenceDSM()
-        self.ref.req.gjk_tolerance = 1e-8
-        compiled = self.ref.compile_obstacles(obstacles)
-        self.pairs = [(self.ref.shapes[s], ob) for s, ob in self.ref.obstacle_pairs(compiled)]
-
-    def min_distances(self, q) -> tuple[float, float]:
-        """(obstacle, self) minimum signed distances at q, m."""
-        with self.lock:
-            return self._min_distances(q)
-
-    def _min_distances(self, q) -> tuple[float, float]:
-        tfs = self.ref.piece_transforms(q)
-        obstacle = min((self.ref.shape_obstacle_distance(s, tfs, ob) for s, ob in self.pairs), default=math.inf)
-        shapes = self.ref.shapes
-        self_d = min(self.ref.shape_shape_distance(shapes[a], shapes[b], tfs) for a, b in self.ref.self_pairs)
-        return obstacle, self_d
-
-
 @dataclass
 class Run:
     """Outcome of one closed-loop run."""
@@ -81,33 +52,33 @@ class Run:
     time: float  # s simulated
     reached: bool  # q_v within REACHED of q_r
     drift: float  # how far q_v moved over the last 0.5 s, rad (infinity norm)
-    # worst ratio to the limit over the run (<= 1 is within the limit)
-    torque: float
-    joint_speed: float
-    ee_linear: float
-    ee_angular: float
-    range_margin: float  # smallest distance to a joint limit, rad
-    min_obstacle: float  # coal, m (inf without a monitor)
-    min_self: float  # coal, m (inf without a monitor)
+    report: Report  # the independent monitor's verdict on the plant's true state
+
+    @property
+    def progress(self) -> float:
+        """Fraction of the way from the start to q_r covered by q_v (infinity norm)."""
+        return 1.0 - float(np.max(np.abs(self.q_r - self.q_v)) / np.max(np.abs(self.q_r - Q_START)))
 
 
 class Worker:
-    """One thread's plant, controller model and (optional) coal monitor."""
+    """One thread's plant, controller model and safety monitor."""
+
+    # coal is not known to be thread-safe: the monitors of all threads take turns
+    lock = threading.Lock()
 
     def __init__(self, payload: float, scene_factory, obstacles, config: erg.Config):
         self.plant = Plant.panda(payload_mass=payload)
         self.robot = erg.panda()
         self.scene = scene_factory() if scene_factory else None
         self.gov = erg.Governor(self.robot, self.scene, config)
-        self.monitor = CoalMonitor(obstacles) if obstacles is not None else None
-        model = self.plant.model
-        self.ee = model.getFrameId("panda_hand_tcp")
+        self.obstacles = list(obstacles or ())
+        with self.lock:
+            self.monitor = SafetyMonitor(config.ee_speed.v_max, config.ee_speed.omega_max)
 
-    def run(self, q_r, duration: float, *, pose=None, monitor_stride: int = 10, extra: float = 0.3) -> Run:
+    def run(self, q_r, duration: float, *, pose=None, extra: float = 0.3) -> Run:
         """Drive from the §8 start towards q_r (or the pose) for up to ``duration`` s; stop
         ``extra`` s after q_v reached q_r."""
-        plant, gov, robot = self.plant, self.gov, self.robot
-        model, data = plant.model, plant.data
+        plant, gov = self.plant, self.gov
         plant.reset(Q_START)
         gov.reset(Q_START)
         if pose is None:
@@ -115,28 +86,17 @@ class Worker:
         else:
             gov.set_target_pose(pose)
         q_r = gov.q_r
-        worst = np.zeros(4)
-        range_margin = min_obstacle = min_self = math.inf
-        history = []
+        history, qs, dqs, taus = [], [], [], []
         stop_at = int(round(duration / DT))
         k = 0
         while k < stop_at:
             q, dq = plant.measure()
             gov.step(q, dq, DT)
             tau = gov.torque(q, dq)
-            pin.forwardKinematics(model, data, q, dq)
-            twist = pin.getFrameVelocity(model, data, self.ee, pin.LOCAL_WORLD_ALIGNED)
-            ratios = (
-                np.max(np.abs(tau) / robot.tau_max),
-                np.max(np.abs(dq) / robot.dq_max),
-                np.linalg.norm(twist.linear) / CFG.ee_speed.v_max,
-                np.linalg.norm(twist.angular) / CFG.ee_speed.omega_max,
-            )
-            worst = np.maximum(worst, ratios)
-            range_margin = min(range_margin, float(np.min(np.minimum(q - robot.q_min, robot.q_max - q))))
-            if self.monitor is not None and k % monitor_stride == 0:
-                d_o, d_s = self.monitor.min_distances(q)
-                min_obstacle, min_self = min(min_obstacle, d_o), min(min_self, d_s)
+            true_q, true_dq = plant.state
+            qs.append(true_q.copy())
+            dqs.append(true_dq.copy())
+            taus.append(tau)
             plant.step(tau)
             k += 1
             if k % 100 == 0:
@@ -145,8 +105,9 @@ class Worker:
                     stop_at = min(stop_at, k + int(round(extra / DT)))
         q_v = gov.q_v
         drift = float(np.max(np.abs(history[-1] - history[-6]))) if len(history) > 5 else math.inf
-        return Run(q_r, q_v, plant.state[0], k * DT, bool(np.max(np.abs(q_v - q_r)) < REACHED), drift,
-                   *worst.tolist(), range_margin, min_obstacle, min_self)
+        with self.lock:
+            report = self.monitor.check(np.array(qs), np.array(dqs), np.array(taus), self.obstacles)
+        return Run(q_r, q_v, plant.state[0], k * DT, bool(np.max(np.abs(q_v - q_r)) < REACHED), drift, report)
 
 
 def run_all(jobs, *, payload=1.0, scene_factory=None, obstacles=None, config=CFG, **kwargs) -> list[Run]:
@@ -162,12 +123,10 @@ def run_all(jobs, *, payload=1.0, scene_factory=None, obstacles=None, config=CFG
         return list(pool.map(one, jobs))
 
 
-def assert_within_limits(run: Run) -> None:
-    assert run.torque <= 1.0, f"commanded torque at {run.torque:.3f} of the limit"
-    assert run.joint_speed <= 1.0, f"joint speed at {run.joint_speed:.3f} of the limit"
-    assert run.ee_linear <= 1.0, f"EE speed at {run.ee_linear:.3f} of the limit"
-    assert run.ee_angular <= 1.0, f"EE angular speed at {run.ee_angular:.3f} of the limit"
-    assert run.range_margin >= 0.0, f"joint range exceeded by {-run.range_margin:.4f} rad"
+def assert_safe(run: Run, label="") -> None:
+    """No limit exceeded and no penetration (obstacles, people, self pairs) at any tick,
+    judged by the independent monitor on the plant's true state."""
+    run.report.assert_safe(label)
 
 
 def random_targets(n: int, seed: int, admissible) -> list[np.ndarray]:
@@ -196,8 +155,14 @@ def test_free_space_random_targets_are_reached_within_limits():
     targets = random_targets(20, 1, lambda q: ROBOT.min_self_distance(q) > CFG.self_collision.zeta)
     runs = run_all([{"q_r": q, "duration": 6.0} for q in targets])
     for i, run in enumerate(runs):
-        assert run.reached, f"target {i}: q_v {np.max(np.abs(run.q_v - run.q_r)):.2e} rad from q_r after {run.time} s"
-        assert_within_limits(run)
+        check_free_space_run(run, f"target {i}")
+
+
+def check_free_space_run(run: Run, label: str) -> None:
+    """Reached (progress: a frozen q_v fails here) and safe, self pairs included."""
+    assert run.reached, f"{label}: q_v {np.max(np.abs(run.q_v - run.q_r)):.2e} rad from q_r after {run.time} s"
+    assert math.isfinite(run.report.min_self), "the self pairs were monitored"
+    assert_safe(run, label)
 
 
 def test_benchmark_scene_random_targets_never_penetrate():
@@ -218,10 +183,18 @@ def test_benchmark_scene_random_targets_never_penetrate():
     settled = sum(run.drift < SETTLED and not run.reached for run in runs)
     print(f"\nbenchmark scene: {reached} of {len(runs)} targets reached, {settled} settled at an "
           f"approximation, {len(runs) - reached - settled} still moving after 6 s")
+    check_scene_runs(runs)
+
+
+def check_scene_runs(runs: list[Run]) -> None:
+    """Safe at every tick, and progress: most targets reached, every run at least half way
+    (a governor that never moves q_v fails here)."""
     for i, run in enumerate(runs):
-        assert run.min_obstacle >= 0.0, f"target {i}: obstacle penetration {run.min_obstacle:.4f} m"
-        assert run.min_self >= 0.0, f"target {i}: self penetration {run.min_self:.4f} m"
-        assert_within_limits(run)
+        assert math.isfinite(run.report.min_obstacle) and math.isfinite(run.report.min_self)
+        assert_safe(run, f"target {i}")
+    progress = sorted(run.progress for run in runs)
+    assert sum(run.reached for run in runs) >= len(runs) // 2, progress
+    assert progress[0] >= 0.5, progress
 
 
 def _sphere(center, radius):
@@ -272,9 +245,10 @@ def test_inadmissible_targets_settle_admissible_near_them():
     [run] = run_all([{"q_r": _joint_4_beyond_its_limit(), "duration": 5.0}])
     assert run.drift < SETTLED and not run.reached
     assert ROBOT.q_max[3] - nav.zeta_q <= run.q_v[3] <= ROBOT.q_max[3] - 0.5 * nav.delta_q
+    assert run.progress > 0.5, run.progress
     others = np.arange(7) != 3
     np.testing.assert_allclose(run.q_v[others], run.q_r[others], atol=REACHED)
-    assert_within_limits(run)
+    assert_safe(run)
 
     # (2) the target's EE inside a sphere; (3) the target's EE 5 cm beyond a wall
     q_r = Q_START.copy()
@@ -285,8 +259,8 @@ def test_inadmissible_targets_settle_admissible_near_them():
     for obstacles in ([_sphere(_ee(q_r), 0.08)], [_wall(normal, float(normal @ _ee(q_r)) - 0.05)]):
         [run] = run_all([{"q_r": q_r, "duration": 10.0}], scene_factory=_scene_of(obstacles), obstacles=obstacles)
         assert run.drift < SETTLED and not run.reached, obstacles[0]["kind"]
-        assert run.min_obstacle >= 0.0 and run.min_self >= 0.0
-        assert_within_limits(run)
+        assert run.progress > 0.5, run.progress
+        assert_safe(run, obstacles[0]["kind"])
         d = ROBOT.min_distance(run.q_v, _scene_of(obstacles)())
         assert CFG.obstacles.delta <= d <= CFG.obstacles.zeta, (obstacles[0]["kind"], d)
         # near: the robot stopped within the influence margin of the obstacle's surface, and
@@ -297,16 +271,24 @@ def test_inadmissible_targets_settle_admissible_near_them():
 def test_saddle_behind_a_sphere_converges_with_circulation():
     """Joint 1 swings the EE along an arc; a sphere sits on the arc half way, so the
     attraction drives the hand straight into it."""
+    q_r, obstacles = _saddle()
+    assert CFG.navigation.circulation > 0.0
+    [run] = run_all([{"q_r": q_r, "duration": 6.0}], scene_factory=_scene_of(obstacles), obstacles=obstacles)
+    check_saddle_run(run)
+
+
+def _saddle():
     q_r = Q_START.copy()
     q_r[0] = 2.2
     mid = Q_START.copy()
     mid[0] = 1.1
-    obstacles = [_sphere(_ee(mid), 0.05)]
-    assert CFG.navigation.circulation > 0.0
-    [run] = run_all([{"q_r": q_r, "duration": 6.0}], scene_factory=_scene_of(obstacles), obstacles=obstacles)
-    assert run.reached, np.max(np.abs(run.q_v - q_r))
-    assert run.min_obstacle >= 0.0 and run.min_self >= 0.0
-    assert_within_limits(run)
+    return q_r, [_sphere(_ee(mid), 0.05)]
+
+
+def check_saddle_run(run: Run) -> None:
+    assert run.reached, np.max(np.abs(run.q_v - run.q_r))
+    assert math.isfinite(run.report.min_obstacle)
+    assert_safe(run, "saddle")
 
 
 def test_pose_targets_are_reached():
@@ -323,4 +305,4 @@ def test_pose_targets_are_reached():
         assert np.linalg.norm(X[:3, 3] - T[:3, 3]) <= 1e-3, i
         cos = (np.trace(X[:3, :3].T @ T[:3, :3]) - 1.0) / 2.0
         assert math.acos(min(max(cos, -1.0), 1.0)) <= 0.01, i
-        assert_within_limits(run)
+        assert_safe(run)

@@ -26,7 +26,6 @@ def _load_benchmark():
 
 bm = _load_benchmark()
 
-RNG = np.random.default_rng(12345)
 TOL = 1e-6     # GJK/EPA-based pairs (cylinders); analytic pairs are exact to ~1e-12
 
 
@@ -68,12 +67,12 @@ def test_coal_halfspace_is_solid_below_plane():
             (n @ c - d) - r, abs=1e-9)
 
 
-def test_wall_forbidden_side_matches_design():
+def test_wall_forbidden_side_matches_design(rng):
     # forbidden side normal·p > offset; allowed side distance = offset − normal·c − r
     for _ in range(20):
-        n, d, r = _unit(RNG.normal(size=3)), RNG.uniform(-1, 1), RNG.uniform(0.01, 0.3)
+        n, d, r = _unit(rng.normal(size=3)), rng.uniform(-1, 1), rng.uniform(0.01, 0.3)
         shape, tf = R.obstacle_to_coal({"kind": "wall", "normal": tuple(n), "offset": d})
-        c = RNG.uniform(-2, 2, size=3)
+        c = rng.uniform(-2, 2, size=3)
         assert _sd(coal.Sphere(r), _tf(c), shape, tf) == pytest.approx(d - n @ c - r, abs=1e-9)
     # a non-unit normal describes the same wall
     shape, tf = R.obstacle_to_coal({"kind": "wall", "normal": (0.0, 0.0, -2.0), "offset": 0.0})
@@ -89,11 +88,11 @@ def test_coal_capsule_length_is_full_length():
     assert np.allclose(coal.Box(1.0, 2.0, 3.0).halfSide, [0.5, 1.0, 1.5])
 
 
-def test_sphere_vs_capsule_closed_form():
+def test_sphere_vs_capsule_closed_form(rng):
     for _ in range(200):
-        p0, p1 = RNG.uniform(-0.5, 0.5, size=3), RNG.uniform(-0.5, 0.5, size=3)
-        rc, rs = RNG.uniform(0.02, 0.2), RNG.uniform(0.02, 0.2)
-        c = RNG.uniform(-1, 1, size=3)
+        p0, p1 = rng.uniform(-0.5, 0.5, size=3), rng.uniform(-0.5, 0.5, size=3)
+        rc, rs = rng.uniform(0.02, 0.2), rng.uniform(0.02, 0.2)
+        c = rng.uniform(-1, 1, size=3)
         shape, tf = R.obstacle_to_coal({"kind": "capsule", "p0": p0, "p1": p1, "radius": rc})
         expected = _point_segment(c, p0, p1) - rc - rs
         if _point_segment(c, p0, p1) < 1e-3:
@@ -108,25 +107,25 @@ def _cylinder_frame(p0, p1):
 
 
 @pytest.mark.parametrize("region", ["side", "cap", "rim"])
-def test_sphere_vs_finite_cylinder_closed_form(ref, region):
+def test_sphere_vs_finite_cylinder_closed_form(ref, region, rng):
     for _ in range(100):
-        p0 = RNG.uniform(-0.5, 0.5, size=3)
-        p1 = p0 + _unit(RNG.normal(size=3)) * RNG.uniform(0.2, 1.0)
+        p0 = rng.uniform(-0.5, 0.5, size=3)
+        p1 = p0 + _unit(rng.normal(size=3)) * rng.uniform(0.2, 1.0)
         # r < h and r < R_c − r, so a penetrating sphere leaves through the face it is near
-        R_c, r = RNG.uniform(0.1, 0.2), RNG.uniform(0.02, 0.05)
+        R_c, r = rng.uniform(0.1, 0.2), rng.uniform(0.02, 0.05)
         h = 0.5 * np.linalg.norm(p1 - p0)
         x, _, z = _cylinder_frame(p0, p1)
         mid = 0.5 * (p0 + p1)
         if region == "side":      # axial coordinate within the caps, outside radially
-            a, rho = RNG.uniform(-(h - r), h - r), R_c + RNG.uniform(-0.5 * r, 0.5)
+            a, rho = rng.uniform(-(h - r), h - r), R_c + rng.uniform(-0.5 * r, 0.5)
             expected = rho - R_c - r
         elif region == "cap":     # beyond a cap, within the radius
-            a = np.sign(RNG.normal()) * (h + RNG.uniform(-0.5 * r, 0.5))
-            rho = RNG.uniform(0, R_c - r)
+            a = np.sign(rng.normal()) * (h + rng.uniform(-0.5 * r, 0.5))
+            rho = rng.uniform(0, R_c - r)
             expected = abs(a) - h - r
         else:                     # beyond the rim: distance to the circle edge
-            a = np.sign(RNG.normal()) * (h + RNG.uniform(0.01, 0.5))
-            rho = R_c + RNG.uniform(0.01, 0.5)
+            a = np.sign(rng.normal()) * (h + rng.uniform(0.01, 0.5))
+            rho = R_c + rng.uniform(0.01, 0.5)
             expected = math.hypot(abs(a) - h, rho - R_c) - r
         c = mid + a * z + rho * x
         shape, tf = R.obstacle_to_coal({"kind": "cylinder", "p0": p0, "p1": p1, "radius": R_c})
@@ -148,7 +147,7 @@ def test_coal_sphere_cylinder_cap_penetration_bug(ref):
     assert ref.signed_distance(s, tf, cyl, coal.Transform3s()) == pytest.approx(-0.05, abs=TOL)
 
 
-def test_sphere_vs_box_closed_form():
+def test_sphere_vs_box_closed_form(rng):
     axis = _unit([1.0, 2.0, 0.5])
     rot = pin.AngleAxis(0.7, axis).matrix()
     pose = np.eye(4)
@@ -156,7 +155,7 @@ def test_sphere_vs_box_closed_form():
     he = np.array([0.1, 0.2, 0.3])
     shape, tf = R.obstacle_to_coal({"kind": "box", "pose": pose.tolist(), "half_extents": he})
     for _ in range(200):
-        local = RNG.uniform(-1, 1, size=3) * (he + 0.3)
+        local = rng.uniform(-1, 1, size=3) * (he + 0.3)
         r = 0.05
         outside = np.maximum(np.abs(local) - he, 0.0)
         if np.any(outside > 0):
@@ -200,18 +199,18 @@ def test_robot_shapes_are_capsules(ref):
                                                       "panda_rightfinger")} == {7}
 
 
-def test_union_of_pieces_equals_capsule_distance(ref):
+def test_union_of_pieces_equals_capsule_distance(ref, rng):
     """min over the 3 coal pieces == distance to one coal.Capsule through the end spheres."""
     probe = coal.Sphere(0.05)
     for _ in range(5):
-        q = pin.randomConfiguration(ref.model)
+        q = rng.uniform(ref.model.lowerPositionLimit, ref.model.upperPositionLimit)
         tfs = ref.piece_transforms(q)
         for sh in ref.shapes:
             oMi = ref.data.oMi[sh.joint]
             a, b = oMi.act(sh.p0), oMi.act(sh.p1)
             cap, ctf = R.obstacle_to_coal({"kind": "capsule", "p0": a, "p1": b,
                                            "radius": sh.radius})
-            centre = 0.5 * (a + b) + _unit(RNG.normal(size=3)) * RNG.uniform(0.2, 0.6)
+            centre = 0.5 * (a + b) + _unit(rng.normal(size=3)) * rng.uniform(0.2, 0.6)
             ob = R._Obstacle(0, "probe", "obstacles", probe, _tf(centre), 0.0)
             d_union = ref.shape_obstacle_distance(sh, tfs, ob)
             d_cap = _sd(probe, _tf(centre), cap, ctf)
@@ -242,23 +241,23 @@ def test_self_pairs_exclude_adjacent_and_srdf(ref):
 # the prediction
 # ---------------------------------------------------------------------------------------------
 
-def test_equilibrium_stays_put(ref):
+def test_equilibrium_stays_put(ref, rng):
     cfg = R.default_cfg()
-    for q in (np.array(bm.Q_START), pin.randomConfiguration(ref.model)):
+    for q in (np.array(bm.Q_START), rng.uniform(ref.model.lowerPositionLimit, ref.model.upperPositionLimit)):
         t, Q, DQ, TAU = ref.rollout(q, np.zeros(7), q, cfg.gains.kp, cfg.gains.kd, 0.5, 1e-3)
         assert len(t) == 501 and t[-1] == pytest.approx(0.5)
         assert np.max(np.abs(Q - q)) < 1e-9
         assert np.max(np.abs(DQ)) < 1e-9
 
 
-def test_rollout_matches_independent_integration(ref):
+def test_rollout_matches_independent_integration(ref, rng):
     """Same symplectic Euler, with q̈ from M (CRBA) and nle (RNEA) instead of ABA."""
     m = ref.model
     m_data = m.createData()
     cfg = R.default_cfg()
     kp, kd = cfg.gains.kp, cfg.gains.kd
     q0 = np.array(bm.Q_START)
-    dq0 = RNG.uniform(-0.5, 0.5, size=7)
+    dq0 = rng.uniform(-0.5, 0.5, size=7)
     q_v = np.clip(q0 + 0.2, ref.q_min, ref.q_max)
     _, Q, DQ, TAU = ref.rollout(q0, dq0, q_v, kp, kd, 0.2, 1e-3)
     q, dq = q0.copy(), dq0.copy()
@@ -317,10 +316,10 @@ def test_benchmark_start_is_collision_free(ref):
         assert ref.shape_shape_distance(ref.shapes[a], ref.shapes[b], tfs) > 0
 
 
-def test_floor_exemption_is_needed_for_link1(ref):
+def test_floor_exemption_is_needed_for_link1(ref, rng):
     """panda_link1's lower end sphere is centred on the floor plane for every q."""
     floor = ref.compile_obstacles([{"kind": "wall", "normal": (0, 0, -1), "offset": 0.0}])[0]
-    for q in (np.array(bm.Q_START), pin.randomConfiguration(ref.model)):
+    for q in (np.array(bm.Q_START), rng.uniform(ref.model.lowerPositionLimit, ref.model.upperPositionLimit)):
         tfs = ref.piece_transforms(q)
         sh = next(s for s in ref.shapes if s.link == "panda_link1")
         assert ref.shape_obstacle_distance(sh, tfs, floor) == pytest.approx(-0.09, abs=1e-9)
@@ -394,7 +393,7 @@ def test_equilibrium_margins_are_static_distances(ref):
         cfg.joint_speed.kappa * (min(ref.dq_max) - cfg.joint_speed.delta), abs=1e-6)
 
 
-def test_sphere_vs_cylinder_everywhere(ref):
+def test_sphere_vs_cylinder_everywhere(ref, rng):
     """Random sphere positions around/inside a cylinder, both argument orders, vs closed form."""
     R_c, h = 0.15, 0.5
     cyl = coal.Cylinder(R_c, 2 * h)
@@ -402,8 +401,8 @@ def test_sphere_vs_cylinder_everywhere(ref):
     origin = np.array([0.3, -0.2, 0.5])
     tf_c = coal.Transform3s(rot, origin)
     for _ in range(2000):
-        r = RNG.uniform(0.02, 0.1)
-        local = RNG.uniform(-1, 1, size=3) * np.array([R_c + 0.15, R_c + 0.15, h + 0.15])
+        r = rng.uniform(0.02, 0.1)
+        local = rng.uniform(-1, 1, size=3) * np.array([R_c + 0.15, R_c + 0.15, h + 0.15])
         rho, a = math.hypot(local[0], local[1]), abs(local[2])
         if rho <= R_c and a <= h:
             expected = -(min(h - a, R_c - rho) + r)

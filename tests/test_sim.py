@@ -1,69 +1,99 @@
-"""erg.sim and erg.scenarios: every built-in scenario runs closed loop with zero
-violations and reaches (or, for "infeasible", approximates) its target; the scenario
-files are validated field by field."""
+"""erg.sim and erg.scenarios: every built-in scenario runs closed loop, to its full
+duration, with zero violations — judged by erg's metrics and by the independent monitor
+(``safety_monitor``: Pinocchio limits, coal distances at every tick) — and with the
+outcomes the README's scenario table states; the scenario files are validated field by
+field."""
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import json
+import math
 
 import numpy as np
 import pytest
 
 import erg
+import scenario_runs
 from erg import scenarios
 from erg.sim import CLASSES, simulate
 
-# name -> (simulated duration s, target index that must be met in that time). Shortened
-# runs check the first target only; the full runs are what `erg simulate` does.
-RUNS = {
-    "reach": (6.0, 1),
-    "obstacles": (6.0, 0),
-    "walls": (5.0, 0),
-    "pose": (8.0, 2),
-    "infeasible": (8.0, 0),
-    # people (tests/test_human.py checks the waiting, halting and distances)
-    "human-pass": (7.0, 1),
-    "human-approach": (9.0, 4),
+# The README's scenario table, as asserted here (times s, distances m; the README rounds
+# times to 0.1 s or 0.01 s and distances to 1 mm): simulated duration, when the expected
+# target is reached (or, for "infeasible", settled), the smallest obstacle distance
+# (people included) or robot–person distance.
+README = {
+    "reach": {"duration": 6.0, "reached": 4.9},
+    "obstacles": {"duration": 14.0, "reached": 12.0, "min_distance": 0.055},
+    "walls": {"duration": 16.0, "reached": 15.1, "min_distance": 0.068},
+    "pose": {"duration": 10.0, "reached": 7.4},
+    "infeasible": {"duration": 8.0, "settled": 6.3, "min_distance": 0.056},
+    "human-pass": {"duration": 7.0, "reached": 4.77, "min_human": 0.061},
+    "human-approach": {"duration": 9.0, "reached": 6.61, "min_human": 0.258},
 }
+TIME_TOL = 0.06  # s: the README's 0.1 s rounding
+DIST_TOL = 1.5e-3  # m: its 1 mm rounding
 
 
 def test_every_builtin_is_tested():
-    assert set(scenarios.builtin()) == set(RUNS)
+    assert set(scenarios.builtin()) == set(README)
     assert all(scenarios.builtin().values()), "every built-in has a description"
+    for name, row in README.items():
+        assert scenarios.load(name).duration == row["duration"], name
 
 
-@functools.lru_cache(maxsize=None)
-def _run(name: str):
-    duration, target = RUNS[name]
-    sc = scenarios.load(name).with_duration(duration)
-    return simulate(dataclasses.replace(sc, expect=dataclasses.replace(sc.expect, target=target)))
-
-
-@pytest.fixture(params=sorted(RUNS))
+@pytest.fixture(params=sorted(README))
 def run(request):
-    return _run(request.param)
+    return scenario_runs.run(request.param)
 
 
+@pytest.mark.slow
 def test_no_violation(run):
     m = run.metrics
     bad = {name: c for name, c in m["classes"].items() if c["violations"]}
     assert m["violations"] == 0, bad
     assert set(m["classes"]) == set(CLASSES)
+    assert m["ticks"] == round(README[run.scenario.name]["duration"] * 1000)
 
 
-def test_target_met(run):
+@pytest.mark.slow
+def test_independent_monitor_sees_no_violation(run):
+    """The plant's true state at every tick, judged by Pinocchio and coal; and erg's own
+    logged distances agree with coal's bounds (within the monitor's tolerance)."""
+    name = run.scenario.name
+    rep = scenario_runs.report(name)
+    rep.assert_safe(name)
+    assert rep.ticks == run.metrics["ticks"]
+    log = run.log
+    for erg_min, lower in ((log["min_obstacle_distance"].min(), min(rep.min_obstacle, rep.min_human)),
+                           (log["min_human_distance"].min(), rep.min_human),
+                           (log["min_self_distance"].min(), rep.min_self)):
+        if math.isinf(lower):
+            assert math.isinf(erg_min), name
+            continue
+        slack = max(2e-3, 0.1 * max(erg_min, 0.0)) + 1e-6  # the monitor's refresh rule
+        assert lower - 1e-6 <= erg_min <= lower + slack, (name, erg_min, lower)
+
+
+@pytest.mark.slow
+def test_target_met_as_the_readme_says(run):
+    name = run.scenario.name
+    row = README[name]
     tg = run.metrics["target"]
     assert tg["met"], tg
     if tg["outcome"] == "approximation":
         assert tg["settled"] and not tg["reached"]
-        # Admissible: clear of the obstacle it would have entered.
+        assert tg["settled_time"] == pytest.approx(row["settled"], abs=TIME_TOL)
+        # Admissible: clear of the obstacle it would have entered, by coal too.
         assert run.log["min_obstacle_distance"][-1] > 0.0
+        assert scenario_runs.report(name).min_obstacle > 0.0
     else:
-        assert tg["reached"] and tg["reached_time"] is not None
+        assert tg["reached"] and tg["reached_time"] == pytest.approx(row["reached"], abs=TIME_TOL)
+    for key, cls in (("min_distance", "obstacles"), ("min_human", "humans")):
+        if key in row:
+            assert run.metrics["classes"][cls]["worst_margin"] == pytest.approx(row[key], abs=DIST_TOL), cls
 
 
+@pytest.mark.slow
 def test_log_and_metrics_are_consistent(run, tmp_path):
     log, m = run.log, run.metrics
     n = m["ticks"]
@@ -82,12 +112,30 @@ def test_log_and_metrics_are_consistent(run, tmp_path):
     assert set(np.load(files[1]).files) >= {"t", "q", "tau", "delta", "min_obstacle_distance", "step_time"}
 
 
+@pytest.mark.slow
 def test_reach_binds_torque_and_speed_limits():
-    """The reach scenario is meant to press on its limits: within a little of their δ."""
-    m = _run("reach").metrics["classes"]
-    assert m["torque"]["worst_margin"] < 2.0  # N·m of 87 (δ = 1)
-    assert m["joint_speed"]["worst_margin"] < 0.3  # rad/s (δ = 0.1)
-    assert m["ee_linear_speed"]["worst_margin"] < 0.1  # m/s (δ = 0.05)
+    """The reach scenario presses on its limits (README: the shoulder torque 1.2 N·m from
+    87, the joint and end-effector speeds 0.17 rad/s and 0.04 m/s from theirs)."""
+    m = scenario_runs.run("reach").metrics["classes"]
+    assert m["torque"]["worst_margin"] == pytest.approx(1.2, abs=0.05)  # N·m of 87 (δ = 1)
+    assert m["joint_speed"]["worst_margin"] == pytest.approx(0.17, abs=0.01)  # rad/s (δ = 0.1)
+    assert m["ee_linear_speed"]["worst_margin"] == pytest.approx(0.04, abs=0.005)  # m/s (δ = 0.05)
+    # and the monitor's ratios say the same of the true state (Pinocchio, URDF limits)
+    rep = scenario_runs.report("reach")
+    assert 0.95 < rep.torque <= 1.0 and 0.9 < rep.joint_speed <= 1.0 and 0.95 < rep.ee_linear <= 1.0
+
+
+@pytest.mark.slow
+def test_pose_reaches_to_the_readme_precision():
+    tg = scenario_runs.run("pose").metrics["target"]
+    assert tg["error"]["position"] < 1e-5  # README: 8 µm
+    assert tg["error"]["orientation"] == pytest.approx(0.001, abs=5e-4)
+
+
+@pytest.mark.slow
+def test_infeasible_settles_away_from_its_target():
+    tg = scenario_runs.run("infeasible").metrics["target"]
+    assert tg["error"] == pytest.approx(0.3, abs=0.05)  # README: 0.3 rad from it
 
 
 SMALL = """
