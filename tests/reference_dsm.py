@@ -429,7 +429,8 @@ class ReferenceDSM:
             group = ob.get("group", "obstacles")
             if group not in ("obstacles", "humans"):
                 raise ValueError(f"obstacle {i}: unknown group {group!r}")
-            speed = float(human_speed) if group == "humans" else float(ob.get("speed", 0.0))
+            # a person's limb grows by its own speed bound plus the approach speed v_h
+            speed = float(ob.get("speed", 0.0)) + (float(human_speed) if group == "humans" else 0.0)
             out.append(_Obstacle(i, ob.get("name", f"obstacle_{i}"), group, shape, tf, speed,
                                  frozenset(ob.get("exempt", ()))))
         return out

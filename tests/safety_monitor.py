@@ -246,7 +246,8 @@ class SafetyMonitor:
         first = list(obstacles_at(0))
         kinds = [ob["kind"] for ob in first]
         controls = np.empty((n_ticks, len(first), _CTRL))
-        controls[0] = [_control(ob) for ob in first] if first else np.zeros((0, _CTRL))
+        if first:
+            controls[0] = [_control(ob) for ob in first]
         previous = first
         for k in range(1, n_ticks):
             obs = obstacles_at(k)
@@ -254,7 +255,8 @@ class SafetyMonitor:
                 controls[k] = controls[k - 1]
                 continue
             assert len(obs) == len(first), "the monitored scene must keep its obstacles"
-            controls[k] = [_control(ob) for ob in obs]
+            if obs:
+                controls[k] = [_control(ob) for ob in obs]
             previous = obs
         moving = [bool((controls[:, o] != controls[0, o]).any()) for o in range(len(first))]
         static_coal = {o: reference_dsm.obstacle_to_coal(ob) for o, ob in enumerate(first) if not moving[o]}
@@ -344,6 +346,7 @@ class SafetyMonitor:
         obstacles_at = obstacles if callable(obstacles) else (lambda k, _o=list(obstacles): _o)
         ratios, margin, ticks = self._limits(q, dq, tau)
         dist = self._distances(q, obstacles_at)
+        self.last_bounds = dist["bounds"]  # per tick, for the monitor's own tests
         report = Report(len(q), *ratios.tolist(), margin,
                         float(dist["bounds"]["obstacles"].min()), float(dist["bounds"]["humans"].min()),
                         float(dist["bounds"]["self"].min()), coal_calls=dist["calls"], worst_ticks=ticks)

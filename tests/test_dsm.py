@@ -11,6 +11,7 @@ from erg import benchmark
 import pinocchio as pin
 from pin_models import ARMS, twin
 from reference_dsm import ReferenceDSM
+from safety_monitor import SafetyMonitor
 
 N_CASES = 100
 RTOL = 1e-9
@@ -154,28 +155,147 @@ def test_fast_never_above_exact(robot):
     assert positive > 100  # the comparison is not all zeros
 
 
+# The person of the benchmark scene brought 0.4 m closer and 0.3 m lower, within reach.
+_NEAR = (-0.4, 0.0, -0.3)
+
+
+def _human_scene(limb_speed=0.0, sphere_speed=0.0, near=_NEAR):
+    """The floor, sphere_a with a speed bound and the benchmark person as a person (the
+    humans class, moved by ``near``); and the matching reference obstacle list."""
+    scene = erg.Scene()
+    keep = [dict(o, speed=sphere_speed) if o["name"] == "sphere_a" else o
+            for o in benchmark.OBSTACLES if o["name"] in ("floor", "sphere_a")]
+    benchmark.populate(scene, keep)
+    person = erg.Human(erg.Human.from_benchmark().keypoints + near)
+    pid = scene.add_human(person, speed=limb_speed)
+    limbs = {o["id"]: o for o in scene.obstacles()}
+    humans = [dict(limbs[i], speed=limb_speed, exempt=()) for i in scene.human_shapes(pid)]
+    return scene, keep + humans
+
+
+@pytest.mark.parametrize("approach_speed, limb_speed, sphere_speed", [(0.0, 0.0, 0.0), (1.6, 0.0, 0.0),
+                                                                      (0.8, 0.3, 0.0), (0.0, 0.0, 0.5)])
+def test_humans_class_and_speed_growth_equal_reference(robot, reference, approach_speed, limb_speed, sphere_speed):
+    """The humans class (v_h = approach_speed on top of each limb's own speed=) and the
+    obstacles' speed= growth, against the reference; the person is near enough that the
+    humans class limits Δ in some cases (0.2 s horizon: the reference is slow)."""
+    scene, obstacles = _human_scene(limb_speed, sphere_speed)
+    cfg = config(prediction={"horizon": 0.2, "mode": "exact"},
+                 humans={"approach_speed": approach_speed, "kappa": 5.0}, obstacles={"kappa": 5.0})
+    dsm = erg.DynamicSafetyMargin(robot, scene, cfg)
+    rng = np.random.default_rng(21)
+    limited = set()
+    for _ in range(6):
+        q, dq, q_v = random_case(robot, rng)
+        dsm.evaluate(q, dq, q_v)
+        ref = reference.evaluate(q, dq, q_v, obstacles, cfg)
+        assert math.isfinite(ref["classes"]["humans"]) and math.isfinite(ref["classes"]["obstacles"])
+        assert_same(dsm.info, ref)
+        limited.add(ref["limiting_class"])
+    assert ("obstacles" if sphere_speed > 0 else "humans") in limited, limited
+
+
 def test_human_approach_speed_shrinks_margin(robot):
-    scene, _ = scene_and_obstacles("benchmark")
+    """v_h lowers the humans class by κ_h · v_h · t at the limiting sample (the person is
+    still and far: the minimum sits at the last sample, t = T)."""
+    scene, _ = _human_scene(near=(0.0, 0.0, 0.0))
     q = np.array(benchmark.Q_START)
-    slow = erg.DynamicSafetyMargin(robot, scene, config(obstacles={"kappa": 0.01}))
-    still = slow.evaluate(q, np.zeros(7), q)
-    moving = erg.DynamicSafetyMargin(robot, scene, config(obstacles={"kappa": 0.01}, humans={"approach_speed": 1.6}))
+    base = config(obstacles={"kappa": 0.01}, humans={"kappa": 1.0})
+    still = erg.DynamicSafetyMargin(robot, scene, base)
+    still.evaluate(q, np.zeros(7), q)
+    moving = erg.DynamicSafetyMargin(robot, scene, base.updated({"humans": {"approach_speed": 1.6}}))
     moving.evaluate(q, np.zeros(7), q)
-    assert moving.info["classes"]["obstacles"] == slow.info["classes"]["obstacles"]
-    assert still > 0
+    h0, h1 = still.info["classes"]["humans"], moving.info["classes"]["humans"]
+    assert math.isfinite(h0) and h0 > 0
+    assert h1 == pytest.approx(h0 - 1.0 * 1.6 * base.prediction.horizon, abs=1e-9)
+    assert moving.info["classes"]["obstacles"] == still.info["classes"]["obstacles"]
+
+
+def _full_speed_case(robot, rng):
+    q = np.clip(np.array(benchmark.Q_START) + rng.uniform(-0.5, 0.5, 7), robot.q_min + 0.05, robot.q_max - 0.05)
+    dq = rng.uniform(-1.0, 1.0, 7) * robot.dq_max * rng.choice([0.3, 0.6, 0.9])
+    q_v = np.clip(q + rng.uniform(-0.3, 0.3, 7), robot.q_min, robot.q_max)
+    return q, dq, q_v
+
+
+@pytest.mark.parametrize("stride", [1, 3, 10, 25])
+def test_fast_never_above_exact_at_full_speed(robot, stride):
+    """Joint speeds up to 90 % of their limits and several strides: fast Δ ≤ exact Δ and,
+    class by class, fast ≤ exact for the distance classes (the others equal); Δ is
+    positive in many cases and the fast one is not vacuous (≥ half the exact one in most)."""
+    scene, _ = scene_and_obstacles("benchmark")
+    # the non-distance classes loosened, so that Δ is positive in many cases and the
+    # distance classes are what it depends on
+    loose = {"terminal": {"energy_max": 1e3}, "ee_speed": {"v_max": 10.0, "omega_max": 20.0}}
+    exact = erg.DynamicSafetyMargin(robot, scene, config(**loose))
+    fast = erg.DynamicSafetyMargin(robot, scene, config(prediction={"mode": "fast", "distance_stride": stride}, **loose))
+    rng = np.random.default_rng(100 + stride)
+    positive = close = 0
+    for _ in range(150):
+        q, dq, q_v = _full_speed_case(robot, rng)
+        e, f = exact.evaluate(q, dq, q_v), fast.evaluate(q, dq, q_v)
+        assert f <= e
+        for c in ("obstacles", "self_collision"):
+            assert fast.info["classes"][c] <= exact.info["classes"][c], c
+        for c in ("torque", "joint_position", "joint_speed", "ee_linear_speed", "terminal"):
+            assert fast.info["classes"][c] == exact.info["classes"][c], c
+        positive += e > 0
+        close += e > 0 and f >= 0.5 * e
+    # (stride 25 at these speeds: the carried bound is loose, fast Δ is mostly far below)
+    assert positive >= 10 and close >= (0.5 * positive if stride <= 10 else 1), (positive, close)
+
+
+def _point_speeds(ref, q, dq, rng, per_shape=10):
+    """Speeds of random points on the surface of every reference capsule (Pinocchio)."""
+    model, data = ref.model, ref.data
+    pin.forwardKinematics(model, data, q, dq)
+    out = []
+    for sh in ref.shapes:
+        if sh.joint == 0:
+            continue
+        s = rng.uniform(0, 1, (per_shape, 1))
+        u = rng.normal(size=(per_shape, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        local = sh.p0 + s * (sh.p1 - sh.p0) + sh.radius * u
+        M = data.oMi[sh.joint]
+        v = pin.getVelocity(model, data, sh.joint, pin.LOCAL_WORLD_ALIGNED)
+        arm = local @ M.rotation.T  # world offsets from the joint origin
+        out.append(np.linalg.norm(v.linear + np.cross(v.angular, arm), axis=1))
+    return np.concatenate(out)
+
+
+def test_fast_mode_lever_arms_bound_point_speeds(robot, reference):
+    """The lever arms the fast mode carries its bounds with: ‖ṗ‖ ≤ Σ_j r_j |q̇_j| for
+    points on every robot shape, speeds from Pinocchio's Jacobians, at random states."""
+    dsm = erg.DynamicSafetyMargin(robot, None, config())
+    lever = np.asarray(dsm._core.lever)
+    assert lever.shape == (7,) and np.all(np.isfinite(lever)) and np.all(lever > 0)
+    rng = np.random.default_rng(31)
+    tightest = 0.0
+    for _ in range(300):
+        q = rng.uniform(robot.q_min, robot.q_max)
+        dq = rng.uniform(-1, 1, 7) * robot.dq_max
+        speeds = _point_speeds(reference, q, dq, rng)
+        bound = lever @ np.abs(dq)
+        assert speeds.max() <= bound * (1 + 1e-12), (speeds.max(), bound)
+        tightest = max(tightest, speeds.max() / bound)
+    assert tightest > 0.4  # a meaningful bound, not a vacuous one
 
 
 @pytest.mark.parametrize("which", ["benchmark", "free"])
 def test_auto_energy_threshold_is_sound(robot, which):
-    """Configurations inside the sublevel set {E ≤ E_max} respect joint ranges, obstacles
-    and self distances (free space: the threshold comes from the self pairs)."""
-    scene = scene_and_obstacles("benchmark")[0] if which == "benchmark" else None
+    """Configurations inside the sublevel set {E ≤ E_max} (the q-part: ½ eᵀ K_P e ≤ E_max,
+    sampled inside and on its boundary) respect joint ranges, obstacles and self
+    distances, judged by coal (free space: the threshold comes from the self pairs)."""
+    scene, obstacles = scene_and_obstacles("benchmark") if which == "benchmark" else (None, [])
     cfg = erg.Config()  # energy_max = "auto"
     dsm = erg.DynamicSafetyMargin(robot, scene, cfg)
     kp = cfg.gains.kp
+    monitor = SafetyMonitor()
     rng = np.random.default_rng(3)
-    centres = [np.array(benchmark.Q_START)] + [random_case(robot, rng, spread=0.8)[0] for _ in range(4)]
+    centres = [np.array(benchmark.Q_START)] + [random_case(robot, rng, spread=0.8)[0] for _ in range(5)]
     checked = 0
+    tight = math.inf
     for q_v in centres:
         dsm.evaluate(q_v, np.zeros(7), q_v)
         e_max = dsm.info["energy_max"]
@@ -184,16 +304,25 @@ def test_auto_energy_threshold_is_sound(robot, which):
             continue
         assert e_max < math.inf
         checked += 1
-        for _ in range(500):
+        d0 = monitor.exact_min(q_v, obstacles, "obstacles") if obstacles else math.inf
+        s0 = monitor.exact_min(q_v, [], None)
+        for i in range(150):
             e = rng.normal(size=7)
-            e *= math.sqrt(2 * e_max / (e @ (kp * e))) * rng.uniform(0, 1) ** 0.2  # ½ eᵀ K e ≤ E_max
+            scale = 1.0 if i % 3 == 0 else rng.uniform(0, 1) ** 0.2  # a third on the boundary
+            e *= math.sqrt(2 * e_max / (e @ (kp * e))) * scale
             q = q_v - e
             assert np.all(q >= robot.q_min + cfg.joint_position.delta - 1e-12)
             assert np.all(q <= robot.q_max - cfg.joint_position.delta + 1e-12)
-            if scene is not None:
-                assert robot.min_distance(q, scene) >= cfg.obstacles.delta - 1e-9
-            assert robot.min_self_distance(q) >= cfg.self_collision.delta - 1e-9
+            if obstacles:
+                d = monitor.exact_min(q, obstacles, "obstacles")
+                assert d >= cfg.obstacles.delta - 1e-9, (d, e_max)
+                tight = min(tight, (d - cfg.obstacles.delta) / (d0 - cfg.obstacles.delta))
+            s_d = monitor.exact_min(q, [], None)
+            assert s_d >= cfg.self_collision.delta - 1e-9, (s_d, e_max)
+            if not obstacles:
+                tight = min(tight, (s_d - cfg.self_collision.delta) / (s0 - cfg.self_collision.delta))
     assert checked >= 3
+    assert tight < 0.98  # the samples do move the distances towards the margin
 
 
 def test_bad_input_leaves_no_trace(robot):
