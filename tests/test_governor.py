@@ -25,6 +25,7 @@ import pytest
 
 import erg
 from erg import benchmark, scenes
+from erg.dsm import DynamicSafetyMargin
 from erg.plant import Plant
 from safety_monitor import Report, SafetyMonitor
 
@@ -306,3 +307,53 @@ def test_pose_targets_are_reached():
         cos = (np.trace(X[:3, :3].T @ T[:3, :3]) - 1.0) / 2.0
         assert math.acos(min(max(cos, -1.0), 1.0)) <= 0.01, i
         assert_safe(run)
+
+
+# -- mutation checks: broken governors must fail the checks above ----------------------------------
+
+
+def _patch_delta(monkeypatch, change):
+    """Replace Δ by ``change(Δ)`` in every DSM evaluation (the governor's included)."""
+    original = DynamicSafetyMargin.evaluate
+
+    def evaluate(self, q, dq, q_v):
+        delta = change(original(self, q, dq, q_v))
+        self.info = dict(self.info, delta=delta)
+        return delta
+
+    monkeypatch.setattr(DynamicSafetyMargin, "evaluate", evaluate)
+
+
+def test_mutant_frozen_governor_fails_the_progress_checks(monkeypatch):
+    """Δ ≡ 0: q_v never moves. Safe, trivially, so only the progress checks can catch it."""
+    _patch_delta(monkeypatch, lambda delta: 0.0)
+    free = random_targets(1, 1, lambda q: ROBOT.min_self_distance(q) > CFG.self_collision.zeta)[0]
+    [run] = run_all([{"q_r": free, "duration": 1.0}])
+    assert run.report.violations() == []
+    with pytest.raises(AssertionError, match="q_v .* from q_r"):
+        check_free_space_run(run, "frozen")
+    runs = run_all([{"q_r": free, "duration": 1.0}] * 2, scene_factory=benchmark_scene, obstacles=benchmark.OBSTACLES)
+    with pytest.raises(AssertionError):
+        check_scene_runs(runs)
+
+
+def test_mutant_with_delta_forced_large_is_caught(monkeypatch):
+    """Δ ≥ 3 rad/s whatever the margins: the monitor sees limits exceeded."""
+    _patch_delta(monkeypatch, lambda delta: max(delta, 3.0))
+    q_r, obstacles = _saddle()
+    [run] = run_all([{"q_r": q_r, "duration": 2.0}], scene_factory=_scene_of(obstacles), obstacles=obstacles)
+    with pytest.raises(AssertionError, match="speed at"):
+        check_saddle_run(run)
+
+
+def test_mutant_with_a_shrunk_obstacle_is_caught():
+    """The governor told of a sphere 0.1 m smaller than the true one (the inadmissible
+    target inside it): it settles inside the true sphere, and the monitor sees it."""
+    q_r = Q_START.copy()
+    q_r[0] += 1.5
+    told = [_sphere(_ee(q_r), 0.08)]
+    true = [dict(told[0], radius=0.18)]
+    [run] = run_all([{"q_r": q_r, "duration": 5.0}], scene_factory=_scene_of(told), obstacles=true)
+    assert run.progress > 0.5
+    with pytest.raises(AssertionError, match="obstacle penetration"):
+        assert_safe(run, "shrunk")
