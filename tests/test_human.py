@@ -3,17 +3,15 @@ remove, bad key points, and the human-pass / human-approach scenarios closed loo
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
 
 import numpy as np
 import pytest
 
 import erg
+import scenario_runs
 from erg import benchmark, scenarios, scenes
 from erg.human import DEFAULT_RADII, KEYPOINTS, LEG_KEYPOINTS, REST_SPEED, Human, parse_humans
-from erg.sim import simulate
 
 Q = np.array(benchmark.Q_START)
 
@@ -204,62 +202,98 @@ def test_bad_named_keypoints_and_bad_bodies():
 
 # -- scenarios ---------------------------------------------------------------------------------
 
-@functools.lru_cache(maxsize=None)
 def _run(name: str, approach_speed: float | None = None):
-    sc = scenarios.load(name)
-    if approach_speed is not None:
-        sc = dataclasses.replace(sc, config=sc.config.updated({"humans": {"approach_speed": approach_speed}}))
-    return simulate(sc)
+    return scenario_runs.run(name, approach_speed)
 
 
 def _halted_long(run) -> list[dict]:
     return [h for h in run.metrics["halts"]["halts"] if (h["end"] or run.log["t"][-1]) - h["start"] > 0.2]
 
 
+def _zero_delta_stretches(log) -> list[tuple[float, float | None]]:
+    """(start, end) of every stretch of Δ = 0, read off the log itself (end None: to the
+    end of the run)."""
+    zero = np.concatenate(([False], log["delta"] <= 0.0, [False]))
+    edges = np.flatnonzero(zero[1:] != zero[:-1])
+    t = log["t"]
+    return [(float(t[a]), float(t[b]) if b < t.size else None) for a, b in zip(edges[::2], edges[1::2])]
+
+
 def _assert_rests_in_the_reported_time(run):
-    """In every halt the arm is at rest (every |q̇_i| < REST_SPEED, until Δ > 0 again)
-    within the measured time to rest, and that is within 1.5× (model mismatch: 5 %
-    heavier links, an unmodelled payload, friction, delay) of the controller model's
-    prediction."""
+    """The halts reported are the log's stretches of Δ = 0; in every long one the arm is
+    at rest (every |q̇_i| < REST_SPEED, until Δ > 0 again) from the reported time to rest
+    on, and that is within 1.5× (model mismatch: 5 % heavier links, an unmodelled
+    payload, friction, delay) of the controller model's prediction."""
     log = run.log
+    reported = [(h["start"], h["end"]) for h in run.metrics["halts"]["halts"]]
+    assert reported == pytest.approx(_zero_delta_stretches(log), abs=1e-9)
     speed = np.abs(log["dq"]).max(axis=1)
     for h in _halted_long(run):
         assert h["time_to_rest"] is not None, h
         assert h["time_to_rest"] <= 1.5 * h["predicted_time_to_rest"] + 0.05, h
         end = h["end"] if h["end"] is not None else np.inf
         still = (log["t"] >= h["start"] + h["time_to_rest"] - 1e-9) & (log["t"] < end - 1e-9)
-        assert np.all(speed[still] < REST_SPEED)
+        assert still.any() and np.all(speed[still] < REST_SPEED)
+        # and not already at rest a moment before the reported time (unless at once)
+        if h["time_to_rest"] > 0.0:
+            before = int(round((h["start"] + h["time_to_rest"]) / 1e-3)) - 1
+            assert speed[before] >= REST_SPEED or h["time_to_rest"] < 2e-3
 
 
+def _assert_monitor_sees_no_contact(name, approach_speed=None):
+    """coal on the plant's true state, every tick: no person, obstacle or self contact,
+    no limit exceeded; and the person was in the monitored scene."""
+    rep = scenario_runs.report(name, approach_speed)
+    rep.assert_safe(name)
+    assert math.isfinite(rep.min_human) and rep.min_human > 0.0
+    return rep
+
+
+@pytest.mark.slow
 def test_human_pass_waits_never_touches_and_reaches_after_the_person_left():
     run = _run("human-pass")
     m, log = run.metrics, run.log
     assert m["violations"] == 0, {k: c for k, c in m["classes"].items() if c["violations"]}
     assert m["classes"]["humans"]["worst_margin"] > 0.0
+    rep = _assert_monitor_sees_no_contact("human-pass")
     # waits: Δ = 0 from before the target is set (1.5 s) until the person has passed
+    # (README: from 0.93 s to 3.00 s, the arm already still)
     (halt,) = _halted_long(run)
     person = run.scenario.humans[0]
     assert halt["start"] < 1.5 < halt["end"]
+    assert halt["start"] == pytest.approx(0.93, abs=0.01) and halt["end"] == pytest.approx(3.00, abs=0.01)
     # the person is still within reach when the halt starts and out of it when it ends
     assert log["min_human_distance"][int(round(halt["end"] * 1000))] > 0.8
     target = m["target"]
     assert target["met"] and target["reached_time"] > halt["end"]
+    # progress: the arm did move to its target in their path once they had gone
+    assert np.abs(log["q"][-1] - run.scenario.references[1].q).max() <= run.scenario.expect.tolerance
     # at the end the person has left (4 s: at y = +2 m)
     assert person.keypoints_at(log["t"][-1])[0, 1] == pytest.approx(2.0)
     _assert_rests_in_the_reported_time(run)
+    assert rep.min_human <= m["classes"]["humans"]["worst_margin"] + 1e-6
 
 
+@pytest.mark.slow
 def test_human_approach_with_the_speed_bound_keeps_clear_and_rests():
     run = _run("human-approach")
     m = run.metrics
     assert run.scenario.config.humans.approach_speed == 1.6
     assert m["violations"] == 0, {k: c for k, c in m["classes"].items() if c["violations"]}
     assert m["classes"]["humans"]["worst_margin"] >= 0.0
-    assert _halted_long(run), "the person must bring the arm to a halt"
+    _assert_monitor_sees_no_contact("human-approach")
+    halts = _halted_long(run)
+    assert halts, "the person must bring the arm to a halt"
+    # README: Δ = 0 at 0.94 s; at rest 0.86 s later (predicted 0.75 s); resumes at 5.56 s
+    h = halts[0]
+    assert h["start"] == pytest.approx(0.94, abs=0.01) and h["end"] == pytest.approx(5.56, abs=0.01)
+    assert h["time_to_rest"] == pytest.approx(0.86, abs=0.01)
+    assert h["predicted_time_to_rest"] == pytest.approx(0.75, abs=0.01)
     _assert_rests_in_the_reported_time(run)
     assert m["target"]["met"]
 
 
+@pytest.mark.slow
 def test_human_approach_without_the_speed_bound_reports(record_property):
     run = _run("human-approach", 0.0)
     m = run.metrics
@@ -272,6 +306,12 @@ def test_human_approach_without_the_speed_bound_reports(record_property):
     }
     record_property("human_approach_without_bound", numbers)
     print("human-approach, approach_speed = 0:", numbers)
+    # README: the arm keeps working beside the person (Δ never reaches 0), 0.145 m from
+    # them at the closest, and reaches its target
+    assert numbers["violations"] == 0 and numbers["halts"] == 0 and np.all(run.log["delta"] > 0.0)
+    assert numbers["min_human_distance"] == pytest.approx(0.145, abs=1.5e-3)
+    assert m["target"]["met"]
+    _assert_monitor_sees_no_contact("human-approach", 0.0)
     _assert_rests_in_the_reported_time(run)
     # the seed's static assumption lets the arm work closer to the person than the bound
     assert numbers["min_human_distance"] < _run("human-approach").metrics["classes"]["humans"]["worst_margin"]

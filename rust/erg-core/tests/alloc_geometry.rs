@@ -18,12 +18,8 @@ fn uniform(state: &mut u64, lo: f64, hi: f64) -> f64 {
 
 #[test]
 fn distances_do_not_allocate() {
-    let Some(dir) = common::robots_dir() else {
-        eprintln!("example-robot-data not found: skipped");
-        return;
-    };
     let model = common::panda();
-    let g = RobotGeometry::new(&model, Some(&dir.join("panda_description/srdf/panda.srdf"))).unwrap();
+    let g = common::panda_geometry(&model);
     let v = Vector3::new;
     let mut scene = Scene::new();
     scene.add(ObstacleShape::Wall { normal: v(0.0, 0.0, -1.0), offset: 0.0 }, 0.0, vec!["panda_link0".into()], Group::Obstacle).unwrap();

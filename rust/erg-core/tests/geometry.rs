@@ -10,15 +10,10 @@ use erg_core::geometry::{
 use erg_core::{Data, Model};
 use nalgebra::Vector3;
 
-fn panda_geometry() -> Option<(Model, RobotGeometry)> {
-    let Some(dir) = common::robots_dir() else {
-        eprintln!("example-robot-data not found: skipped");
-        return None;
-    };
+fn panda_geometry() -> (Model, RobotGeometry) {
     let model = common::panda();
-    let srdf = dir.join("panda_description/srdf/panda.srdf");
-    let geometry = RobotGeometry::new(&model, Some(&srdf)).unwrap();
-    Some((model, geometry))
+    let geometry = common::panda_geometry(&model);
+    (model, geometry)
 }
 
 /// A scene with one obstacle of every kind, all near the start configuration's hand.
@@ -37,7 +32,7 @@ pub fn mixed_scene() -> Scene {
 
 #[test]
 fn panda_shapes_are_capsules_and_pairs_follow_the_srdf() {
-    let Some((model, g)) = panda_geometry() else { return };
+    let (model, g) = panda_geometry();
     // 10 links with one capsule each, plus a second on link5 and link7: 13 capsules.
     assert_eq!(g.shapes.len(), 13);
     assert!(g.shapes.iter().all(|s| matches!(s.local.core, erg_core::geometry::Core::Segment(_))));
@@ -52,7 +47,7 @@ fn panda_shapes_are_capsules_and_pairs_follow_the_srdf() {
 
 #[test]
 fn gradients_match_finite_differences_and_fast_path_matches_full() {
-    let Some((model, g)) = panda_geometry() else { return };
+    let (model, g) = panda_geometry();
     let scene = mixed_scene();
     let mut data = Data::new(&model);
     let mut ws = DistanceWorkspace::new(&model, &g);
@@ -212,7 +207,7 @@ fn capsule_pairs_match_a_brute_force_minimisation() {
 #[test]
 fn gradients_match_the_point_jacobians_on_the_benchmark_scene() {
     use erg_core::algorithms::point_gradient;
-    let Some((model, g)) = panda_geometry() else { return };
+    let (model, g) = panda_geometry();
     let scene = common::benchmark_scene();
     let mut data = Data::new(&model);
     let mut ws = DistanceWorkspace::new(&model, &g);

@@ -81,10 +81,10 @@ fn check(model: &Model) {
     }
 }
 
-fn load(relative: &str, locked: &[(&str, f64)]) -> Option<Model> {
-    let path = common::robots_dir()?.join(relative);
+fn load(relative: &str, locked: &[(&str, f64)]) -> Model {
+    let path = common::robots_dir().join(relative);
     let locked: Vec<(String, f64)> = locked.iter().map(|(j, v)| (j.to_string(), *v)).collect();
-    Some(Model::from_urdf_file(&path, &locked, None, &[]).expect("URDF loads"))
+    Model::from_urdf_file(&path, &locked, None, &[]).expect("URDF loads")
 }
 
 #[test]
@@ -93,15 +93,16 @@ fn prediction_matches_the_public_dynamics_on_serial_arms() {
     for (urdf, locked) in [
         ("ur_description/urdf/ur5_robot.urdf", vec![]),
         ("kinova_description/robots/kinova.urdf", vec![]),
+        ("xarm_description/urdf/xarm7.urdf", vec![]),
         ("z1_description/urdf/z1.urdf", vec![("jointGripper", -0.5)]),
     ] {
-        check(&load(urdf, &locked).expect("example-robot-data"));
+        check(&load(urdf, &locked));
     }
 }
 
 #[test]
 fn prediction_matches_the_public_dynamics_on_a_sixteen_joint_tree() {
-    let hand = load("allegro_hand_description/urdf/allegro_right_hand.urdf", &[]).expect("example-robot-data");
+    let hand = load("allegro_hand_description/urdf/allegro_right_hand.urdf", &[]);
     assert_eq!(hand.nq(), 16);
     check(&hand);
 }

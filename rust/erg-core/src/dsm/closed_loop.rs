@@ -761,8 +761,13 @@ mod tests {
     fn portable_and_avx2_builds_agree() {
         let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
         let mut a = ClosedLoop::<8>::new(&model, &[30.0, 200.0, 5.0], &[3.0, 20.0, 0.5]).unwrap();
+        if !crate::cpu::avx2_fma() {
+            eprintln!("skipped: this CPU lacks AVX2/FMA, there is no AVX2 path to compare");
+            return;
+        }
         let mut b = a.clone();
         a.avx2 = false;
+        assert!(b.avx2, "the AVX2 build is the one compared with the portable one");
         for c in [&mut a, &mut b] {
             c.reset(&[0.2, 0.1, -0.4], &[0.5, -0.2, 1.0], &[1.0, -0.2, 0.3]);
             for _ in 0..300 {
@@ -773,9 +778,13 @@ mod tests {
         }
         let (qa, dqa, ga) = a.state();
         let (qb, dqb, gb) = b.state();
+        let mut differ = 0;
         for (x, y) in qa.iter().chain(dqa).chain(ga).zip(qb.iter().chain(dqb).chain(gb)) {
             assert!((x - y).abs() <= 1e-15 * (1.0 + y.abs()), "{x} vs {y}");
+            differ += usize::from(x.to_bits() != y.to_bits());
         }
+        // FMA rounds differently: bitwise differences show that two builds ran
+        assert!(differ > 0, "the AVX2 and portable builds gave bitwise identical states: the same code ran");
         assert!(qa.iter().zip([0.2, 0.1, -0.4]).any(|(q, q0)| (q - q0).abs() > 0.05), "the arm moved");
     }
 }

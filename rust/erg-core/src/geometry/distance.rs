@@ -463,8 +463,13 @@ mod tests {
         }
         let mut data = Data::new(&model);
         let mut portable = DistanceWorkspace::new(&model, &geometry);
+        if !crate::cpu::avx2_fma() {
+            eprintln!("skipped: this CPU lacks AVX2/FMA, there is no AVX2 path to compare");
+            return;
+        }
         let mut simd = portable.clone();
         portable.avx2 = false;
+        assert!(simd.avx2, "the AVX2 path is the one compared with the portable one");
         forward_kinematics(&model, &mut data, &[0.4, 0.9, 0.1, -1.2, 0.7]).unwrap();
         for ws in [&mut portable, &mut simd] {
             distances(&model, &data, &geometry, &scene, ws).unwrap();

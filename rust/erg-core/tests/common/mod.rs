@@ -12,23 +12,26 @@ use erg_core::Model;
 
 /// The example-robot-data `robots/` folder: `$ERG_ROBOTS_DIR`, else asked of the Python
 /// on `PATH` (the wheel installs it under `cmeel.prefix/share`).
-pub fn robots_dir() -> Option<PathBuf> {
+///
+/// # Panics
+/// When neither finds it: the tests that need it fail rather than pass without checking.
+pub fn robots_dir() -> PathBuf {
     if let Ok(d) = std::env::var("ERG_ROBOTS_DIR") {
-        return Some(PathBuf::from(d));
+        return PathBuf::from(d);
     }
     let out = Command::new("python3")
         .args(["-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"])
         .output()
-        .ok()?;
-    let site = PathBuf::from(String::from_utf8(out.stdout).ok()?.trim());
+        .expect("python3 not on PATH: install it with example-robot-data, or set ERG_ROBOTS_DIR");
+    let site = PathBuf::from(String::from_utf8(out.stdout).expect("python3 printed a path").trim());
     let dir = site.join("cmeel.prefix/share/example-robot-data/robots");
-    dir.is_dir().then_some(dir)
+    assert!(dir.is_dir(), "example-robot-data not found under {}: pip install example-robot-data or set ERG_ROBOTS_DIR", site.display());
+    dir
 }
 
 /// `panda_collision.urdf` and `panda.srdf`.
 pub fn panda_paths() -> (PathBuf, PathBuf) {
-    let d = robots_dir().expect("example-robot-data not found: pip install example-robot-data or set ERG_ROBOTS_DIR");
-    let p = d.join("panda_description");
+    let p = robots_dir().join("panda_description");
     (p.join("urdf/panda_collision.urdf"), p.join("srdf/panda.srdf"))
 }
 
