@@ -225,8 +225,10 @@ def _assert_rests_in_the_reported_time(run):
     on, and that is within 1.5× (model mismatch: 5 % heavier links, an unmodelled
     payload, friction, delay) of the controller model's prediction."""
     log = run.log
-    reported = [(h["start"], h["end"]) for h in run.metrics["halts"]["halts"]]
-    assert reported == pytest.approx(_zero_delta_stretches(log), abs=1e-9)
+    stretches = _zero_delta_stretches(log)
+    assert run.metrics["halts"]["count"] == len(stretches)
+    listed = [(a, b) for a, b in stretches if (b if b is not None else log["t"][-1]) - a >= 0.01]
+    assert [(h["start"], h["end"]) for h in run.metrics["halts"]["halts"]] == listed
     speed = np.abs(log["dq"]).max(axis=1)
     for h in _halted_long(run):
         assert h["time_to_rest"] is not None, h

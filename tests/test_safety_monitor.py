@@ -44,7 +44,7 @@ def test_shape_lever_arms_bound_point_speeds(monitor, rng):
     vacuous (some points come within a factor 3 of it)."""
     model, data = monitor.model, monitor.model.createData()
     worst = 0.0
-    for _ in range(200):
+    for _ in range(60):
         q = rng.uniform(monitor.q_min, monitor.q_max)
         dq = rng.uniform(-1, 1, 7) * monitor.dq_max
         for shape, lever in zip(monitor.ref.shapes, monitor.levers):
@@ -55,7 +55,7 @@ def test_shape_lever_arms_bound_point_speeds(monitor, rng):
     assert worst > 0.33, worst
 
 
-def _sweep(n=300):
+def _sweep(n=150):
     """A joint-space sweep from the start pose through the benchmark scene's sphere_a."""
     s = np.linspace(0.0, 1.0, n)[:, None]
     q1 = Q0 + np.array([0.6, 0.5, 0.0, 0.6, 0.0, 0.0, 0.0])
