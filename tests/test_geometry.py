@@ -23,6 +23,9 @@ from reference_dsm import ReferenceDSM, obstacle_to_coal
 
 N_CONFIGS = 500
 ATOL = 1e-6
+# erg against coal's ideal capsule where apart (measured 2026-12-16: 1.9e-11 m at worst on
+# the 500 configurations)
+CAPSULE_ATOL = 5e-11
 
 
 @pytest.fixture(scope="module")
@@ -109,8 +112,9 @@ def test_self_pairs_follow_the_srdf(robot, ref, shape_map):
 # -- distances against coal ------------------------------------------------------------------
 
 def test_obstacle_and_self_distances_against_coal(robot, ref, shape_map):
-    """≥ 500 random configurations in the benchmark scene: equal to 1e-6 m where apart (to the
-    ideal capsule; to the union of coal pieces within the URDF's cylinder misalignment too),
+    """≥ 500 random configurations in the benchmark scene: equal to 5e-11 m where apart to the
+    ideal capsule (to 1e-6 m to the union of coal pieces, within the URDF's cylinder
+    misalignment too),
     negative where coal says penetrating; witness points and normals consistent."""
     scene, ids = benchmark_scene()
     obstacles = {i: (ob, *obstacle_to_coal(ob)) for i, ob in zip(ids, benchmark.OBSTACLES)}
@@ -142,7 +146,7 @@ def test_obstacle_and_self_distances_against_coal(robot, ref, shape_map):
                 union, tol_union = ideal, ATOL
             if union > 0.0:
                 n_apart += 1
-                assert abs(got - ideal) <= ATOL, (q, k, got, ideal)
+                assert abs(got - ideal) <= CAPSULE_ATOL, (q, k, got, ideal)
                 assert abs(got - union) <= tol_union, (q, k, got, union)
                 worst["capsule"] = max(worst["capsule"], abs(got - ideal))
                 worst[key] = max(worst[key], abs(got - union) - (tol_union - ATOL))
