@@ -3,7 +3,7 @@
 mod common;
 
 use erg_core::algorithms::forward_kinematics;
-use erg_core::geometry::{distances, min_distances, DistanceWorkspace, Group, ObstaclePatch, ObstacleShape, PerClass, RobotGeometry, Scene};
+use erg_core::geometry::{distances, min_distances, DistanceWorkspace, Group, ObstaclePatch, ObstacleShape, PerClass, Scene};
 use erg_core::Data;
 use nalgebra::Vector3;
 
