@@ -767,8 +767,13 @@ mod tests {
     fn portable_and_avx2_builds_agree() {
         let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
         let mut a = ClosedLoop::<8>::new(&model, &[30.0, 200.0, 5.0], &[3.0, 20.0, 0.5]).unwrap();
+        if !crate::cpu::avx2_fma() {
+            eprintln!("skipped: this CPU lacks AVX2/FMA, there is no AVX2 path to compare");
+            return;
+        }
         let mut b = a.clone();
         a.avx2 = false;
+        assert!(b.avx2, "the AVX2 build is the one compared with the portable one");
         for c in [&mut a, &mut b] {
             c.reset(&[0.2, 0.1, -0.4], &[0.5, -0.2, 1.0], &[1.0, -0.2, 0.3]);
             for _ in 0..300 {
