@@ -45,42 +45,75 @@ def test_joint_range_repulsion_formula():
 
 
 def test_repulsion_matches_a_loop_over_pairs():
-    """Vectorized field == the definition written pair by pair."""
+    """Vectorized field == the definition written pair by pair, with the class margins and
+    with the margins relative to the target."""
     scene, _ = scenes.benchmark_scene()
     groups = {o["id"]: o["group"] for o in scene.obstacles()}
     assert "humans" in groups.values()
-    field = NavigationField(ROBOT, scene, CFG)
-    for q_v in [Q_START, *random_configs(20, 0)]:
-        value = field.evaluate(q_v, Q_START)
-        pairs = ROBOT.distances(q_v, scene)
-        expected = np.zeros(7)
-        for kind, other, d, g in zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"]):
-            table = CFG.self_collision if kind == 1 else getattr(CFG, groups[other])
-            if d < table.zeta and np.linalg.norm(g) > 0:
-                expected += (table.zeta - d) / (table.zeta - table.delta) * g / np.linalg.norm(g)
-        np.testing.assert_allclose(value.repulsion, expected, atol=1e-12)
-        np.testing.assert_allclose(
-            value.rho, value.attraction + value.joint_range + value.repulsion + value.circulation
-        )
+    fixed = CFG.updated({"navigation": {"target_relative": False}})
+    for cfg in (fixed, CFG):
+        field = NavigationField(ROBOT, scene, cfg)
+        for q_v in [Q_START, *random_configs(20, 0)]:
+            value = field.evaluate(q_v, Q_START)
+            pairs = ROBOT.distances(q_v, scene)
+            expected = np.zeros(7)
+            for j, (kind, other, d, g) in enumerate(zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"])):
+                table = CFG.self_collision if kind == 1 else getattr(CFG, groups[other])
+                zeta = _pair_margin(j, kind, other, q_v, Q_START, scene, groups, cfg)
+                if d < zeta and np.linalg.norm(g) > 0:
+                    expected += (zeta - d) / (zeta - table.delta) * g / np.linalg.norm(g)
+            np.testing.assert_allclose(value.repulsion, expected, atol=1e-12)
+            np.testing.assert_allclose(
+                value.rho, value.scale * (value.attraction + value.joint_range + value.repulsion + value.circulation)
+            )
+
+
+def _pair_margin(j, kind, other, q_v, q_r, scene, groups, cfg):
+    """ζ_j of pair j (in ``robot.distances`` order) at q_v for the target q_r, from the
+    navigation module's definition."""
+    group = "self_collision" if kind == 1 else groups[other]
+    table = getattr(cfg, group)
+    d_r = ROBOT.distances(q_r, scene)["distance"][j]
+    if not cfg.navigation.target_relative or group == "humans" or d_r < table.delta:
+        return table.zeta
+    zeta = min(table.zeta, max(d_r, table.delta + 1e-3))
+    if zeta < table.zeta:
+        g = ROBOT.distances(q_v, scene)["gradient"][j]
+        zeta = min(table.zeta, zeta + cfg.navigation.margin_growth * np.linalg.norm(g) * np.linalg.norm(q_r - q_v))
+    return zeta
+
+
+def _joint_margins(q_r, cfg):
+    """(ζ_lo, ζ_hi) per joint for the target q_r, from the definition."""
+    nav = cfg.navigation
+    out = []
+    for clearance in (q_r - ROBOT.q_min, ROBOT.q_max - q_r):
+        out.append([min(nav.zeta_q, max(c, nav.delta_q + 1e-3)) if nav.target_relative and c >= nav.delta_q
+                    else nav.zeta_q for c in clearance])
+    return out
 
 
 def _field_by_definition(q_v, q_r, scene, groups, cfg):
-    """ρ written out term by term from DESIGN.md §3, pair by pair and joint by joint."""
+    """ρ written out term by term from the navigation module's definition (DESIGN.md §3 with
+    margins relative to the target and the speed factor σ), pair by pair and joint by joint.
+    Returns ρ, ρ_circ and the active constraints' unit normals."""
     nav = cfg.navigation
     e = q_r - q_v
     att = e / max(np.linalg.norm(e), nav.eta)
     joint, rows = np.zeros(7), []
+    z_lo, z_hi = _joint_margins(q_r, cfg)
     for i in range(7):
         low, high = q_v[i] - ROBOT.q_min[i], ROBOT.q_max[i] - q_v[i]
-        joint[i] = (max(nav.zeta_q - low, 0.0) - max(nav.zeta_q - high, 0.0)) / (nav.zeta_q - nav.delta_q)
-        if min(low, high) < nav.zeta_q:
+        joint[i] = max(z_lo[i] - low, 0.0) / (z_lo[i] - nav.delta_q) - max(z_hi[i] - high, 0.0) / (z_hi[i] - nav.delta_q)
+        if low < z_lo[i] or high < z_hi[i]:
             rows.append(np.eye(7)[i])
     pairs = ROBOT.distances(q_v, scene)
     rep, amplitudes, normals = np.zeros(7), [], []
-    for kind, other, d, g in zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"]):
+    for j, (kind, other, d, g) in enumerate(zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"])):
         table = cfg.self_collision if kind == 1 else getattr(cfg, groups[other])
-        if d < table.zeta:
-            amplitudes.append((table.zeta - d) / (table.zeta - table.delta))
+        zeta = _pair_margin(j, kind, other, q_v, q_r, scene, groups, cfg) if d < table.zeta else table.zeta
+        if d < zeta:
+            amplitudes.append((zeta - d) / (zeta - table.delta))
             n = g / np.linalg.norm(g) if np.linalg.norm(g) > 1e-12 else np.zeros(7)
             rep += amplitudes[-1] * n
             normals.append(n)
@@ -92,7 +125,8 @@ def _field_by_definition(q_v, q_r, scene, groups, cfg):
             t = att - np.linalg.pinv(n_mat, rcond=1e-9) @ (n_mat @ att)
             norm_att = np.linalg.norm(att)
             circ = nav.circulation * max(amplitudes) * norm_att * t / max(np.linalg.norm(t), 0.1 * norm_att)
-    return att + joint + rep + circ, circ
+    sigma = max(np.linalg.norm(e), nav.eta) / max(np.abs(e).max(), nav.eta)
+    return sigma * (att + joint + rep + circ), circ, np.array(normals).reshape(-1, 7)
 
 
 def test_field_matches_its_definition():
@@ -108,29 +142,69 @@ def test_field_matches_its_definition():
         for i, q_v in enumerate(random_configs(200, 8)):
             q_r = q_v + rng.normal(0.0, 0.03 if i % 3 == 0 else 1.0, 7)
             value = field.evaluate(q_v, q_r)
-            rho, circ = _field_by_definition(q_v, q_r, s, groups, cfg)
-            np.testing.assert_allclose(value.rho, rho, rtol=0, atol=1e-12)
+            rho, circ, _ = _field_by_definition(q_v, q_r, s, groups, cfg)
+            np.testing.assert_allclose(value.rho, rho, rtol=0, atol=1e-11)  # σ <= √7 scales the rounding
             np.testing.assert_allclose(value.circulation, circ, rtol=0, atol=1e-12)
             circulating += bool(np.any(circ))
     assert circulating > 50
 
 
 def test_humans_use_their_own_margins():
-    """Pairs of the humans class take [humans] ζ, δ, and the core is asked for each class's
-    ζ (a stand-in robot, to pin the numbers)."""
+    """Pairs of the humans class take [humans] ζ, δ, never reduced to the target's clearance;
+    the obstacle and self pairs' margins are the target's clearance (a stand-in robot whose
+    pairs are at the same distances at q_v and q_r, to pin the numbers; every pair is asked
+    for, in the core's fixed order)."""
 
     class Robot:
         nq, q_min, q_max = 2, np.array([-3.0, -3.0]), np.array([3.0, 3.0])
 
         def near_pairs(self, q, scene, zeta):
-            np.testing.assert_array_equal(zeta, [CFG.obstacles.zeta, CFG.humans.zeta, CFG.self_collision.zeta])
+            np.testing.assert_array_equal(zeta, np.inf)
             return np.array([0, 1, 2]), np.array([0.1, 0.1, 0.03]), np.eye(3, 2), 0.03
 
-    value = NavigationField(Robot(), None, CFG).evaluate(np.zeros(2), np.zeros(2))
     ob, hu = CFG.obstacles, CFG.humans
+    value = NavigationField(Robot(), None, CFG).evaluate(np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(value.repulsion, [0.0, (hu.zeta - 0.1) / (hu.zeta - hu.delta)])
+    np.testing.assert_array_equal(value.held, value.repulsion)  # only the person's is held
+    assert value.active_pairs == 1 and value.min_distance == 0.03
+    fixed = CFG.updated({"navigation": {"target_relative": False}})
+    value = NavigationField(Robot(), None, fixed).evaluate(np.zeros(2), np.zeros(2))
     expected = [(ob.zeta - 0.1) / (ob.zeta - ob.delta), (hu.zeta - 0.1) / (hu.zeta - hu.delta)]
     np.testing.assert_allclose(value.repulsion, expected)  # the self pair has no gradient
-    assert value.active_pairs == 3 and value.min_distance == 0.03
+    assert value.active_pairs == 3
+
+
+def test_target_relative_margins_vanish_at_admissible_targets():
+    """At random admissible targets in the benchmark scene (inside influence margins
+    included) the field at q_r is only the people's repulsion; just off the target it
+    points back to it; at an inadmissible target the violated pairs keep repelling."""
+    scene, _ = scenes.benchmark_scene()
+    field = NavigationField(ROBOT, scene, CFG)
+    rng = np.random.default_rng(3)
+    inside = 0
+    for q_r in random_configs(400, 11):
+        cls, d, _, _ = ROBOT.near_pairs(q_r, scene, np.full(3, np.inf))
+        delta = np.array([CFG.obstacles.delta, CFG.humans.delta, CFG.self_collision.delta])[cls]
+        if not (d >= delta).all() or (d[cls == 1] < CFG.humans.zeta).any():
+            continue
+        field.set_target(q_r)
+        assert field.target_admissible == bool(np.all(np.minimum(q_r - ROBOT.q_min, ROBOT.q_max - q_r) >= CFG.navigation.delta_q))
+        if not field.target_admissible:
+            continue
+        zeta = np.array([CFG.obstacles.zeta, CFG.humans.zeta, CFG.self_collision.zeta])[cls]
+        inside += bool((d < zeta).any())
+        value = field.evaluate(q_r, q_r)
+        assert not value.rho.any() and value.active_pairs == 0
+        e = rng.normal(0.0, 1e-4, 7)
+        assert field.evaluate(q_r - e, q_r).rho @ e > 0.0  # towards the target
+        if inside >= 20:
+            break
+    assert inside >= 20
+    q_bad = Q_START.copy()
+    q_bad[3] = ROBOT.q_max[3] + 0.1
+    field.set_target(q_bad)
+    assert not field.target_admissible
+    assert field.evaluate(q_bad, q_bad).joint_range[3] < 0.0
 
 
 def test_near_pairs_are_the_distances_within_their_class_margin():
@@ -174,34 +248,35 @@ def test_one_distance_call_per_evaluation():
 
     robot = Counting(ROBOT)
     field = NavigationField(robot, scene, CFG)
+    field.set_target(Q_START + 0.3)
     robot.calls.clear()
     field.evaluate(Q_START, Q_START + 0.3)
     field.evaluate(Q_START, Q_START + 0.3)
     assert robot.calls == ["near_pairs", "near_pairs"]
+    field.evaluate(Q_START, Q_START + 0.2)  # a new target: its margins are taken once
+    assert robot.calls == ["near_pairs"] * 4
+    scene.remove(scene.ids[0])  # the scene changed: again
+    field.evaluate(Q_START, Q_START + 0.2)
+    assert robot.calls == ["near_pairs"] * 6
 
 
 # -- circulation: never into an obstacle --------------------------------------------------
 
 
-def _active_gradients(q_v, scene):
-    """Gradients of the pairs within their influence margin (humans: the largest ζ)."""
-    pairs = ROBOT.distances(q_v, scene)
-    zeta = np.where(pairs["kind"] == 1, CFG.self_collision.zeta, CFG.obstacles.zeta)
-    humans = [o["id"] for o in scene.obstacles() if o["group"] == "humans"]
-    zeta = np.where((pairs["kind"] == 0) & np.isin(pairs["other"], humans), CFG.humans.zeta, zeta)
-    return pairs["gradient"][pairs["distance"] < zeta]
-
-
 def test_circulation_never_points_into_an_active_obstacle():
     """∇d · ρ_circ >= 0 (in fact 0) for every pair within its influence margin, in the
-    benchmark scene, at random configurations and targets."""
+    benchmark scene, at random configurations and targets (the active pairs from the
+    field's definition)."""
     scene, _ = scenes.benchmark_scene()
-    field = NavigationField(ROBOT, scene, CFG.updated({"navigation": {"circulation": 2.0}}))
+    groups = {o["id"]: o["group"] for o in scene.obstacles()}
+    cfg = CFG.updated({"navigation": {"circulation": 2.0}})
+    field = NavigationField(ROBOT, scene, cfg)
     rng = np.random.default_rng(4)
     exercised = 0
     for q_v in random_configs(300, 5):
-        value = field.evaluate(q_v, rng.uniform(ROBOT.q_min, ROBOT.q_max))
-        grads = _active_gradients(q_v, scene)
+        q_r = rng.uniform(ROBOT.q_min, ROBOT.q_max)
+        value = field.evaluate(q_v, q_r)
+        grads = _field_by_definition(q_v, q_r, scene, groups, cfg)[2]
         circ = value.circulation
         if np.linalg.norm(circ) > 0:
             exercised += 1
@@ -362,8 +437,8 @@ def test_step_info_is_the_steps_own(gov):
     info = gov.info
     assert info is gov.info
     assert set(info) == {"delta", "rho", "rho_parts", "classes", "limiting_class", "limiting_sample",
-                         "limiting_pair", "active_pairs", "min_distance", "at_target", "compute_time",
-                         "dsm_time", "dsm_share"}
+                         "limiting_pair", "active_pairs", "min_distance", "at_target", "target_admissible",
+                         "stalled", "compute_time", "dsm_time", "dsm_share"}
     assert info["delta"] == delta
     for key in ("classes", "limiting_class", "limiting_sample", "limiting_pair"):
         assert info[key] == expected_dsm[key], key
@@ -372,7 +447,7 @@ def test_step_info_is_the_steps_own(gov):
         np.testing.assert_array_equal(value, getattr(expected_field, part))
     assert info["active_pairs"] == expected_field.active_pairs
     assert info["min_distance"] == expected_field.min_distance
-    assert info["at_target"] is False
+    assert info["at_target"] is False and info["stalled"] is False
     assert info["dsm_time"] <= info["compute_time"]
     gov.reset(Q_START)
     assert gov.info == {}

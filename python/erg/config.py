@@ -18,7 +18,8 @@ optional (missing ones keep their default)::
     [obstacles]       # kappa, delta (m), zeta (m)
     [self_collision]  # kappa, delta (m), zeta (m)
     [humans]          # kappa, delta (m), zeta (m), approach_speed (m/s)
-    [navigation]      # eta (rad), zeta_q (rad), delta_q (rad), circulation
+    [navigation]      # eta (rad), zeta_q (rad), delta_q (rad), circulation,
+                      # target_relative, margin_growth
 
 Attribute names follow the tables: ``config.gains.kp``,
 ``config.prediction.horizon``, ``config.torque.kappa``.
@@ -128,6 +129,14 @@ def _nonnegative(table: str, key: str, value: Any) -> float:
     if not x >= 0.0:
         raise ValueError(f"[{table}] {key} must be >= 0, got {_show(value)}")
     return x
+
+
+def _bool(table: str, key: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(
+            f"[{table}] {key} must be true or false, got {_show(value)} ({type(value).__name__})"
+        )
+    return bool(value)
 
 
 def _positive_int(table: str, key: str, value: Any) -> int:
@@ -612,6 +621,11 @@ class NavigationConfig(_Table):
     delta_q: static safety margin of the joint ranges, rad, >= 0 (keep it
         >= joint_position.delta so that q_v settles where the DSM admits it).
     circulation: gain of the vortex term near obstacles, >= 0; 0 disables it.
+    target_relative: take the influence margins of the joint sides and of the robot–obstacle
+        and self pairs from the target's own clearance (never more than the class's ζ, the
+        people's never), so that an admissible target inside ζ is reached exactly.
+    margin_growth: β >= 0, how fast a reduced pair margin grows back to the class's ζ
+        away from the target: ``ζ_j = min(ζ_c, d_j(q_r) + β ‖∇d_j‖ ‖q_r − q_v‖)``.
     """
 
     _table: ClassVar[str] = "navigation"
@@ -620,6 +634,8 @@ class NavigationConfig(_Table):
         "zeta_q": _positive,
         "delta_q": _nonnegative,
         "circulation": _nonnegative,
+        "target_relative": _bool,
+        "margin_growth": _nonnegative,
     }
 
     # 0.05 rad ≈ 3°: below it the attraction is proportional, so q_v lands on
@@ -634,6 +650,12 @@ class NavigationConfig(_Table):
     # 0.5: half the strength of a saturated repulsion — enough to slide off a
     # saddle behind an obstacle, small enough not to dominate the attraction.
     circulation: float = 0.5
+    # On: with the class margins an admissible target within ζ of a constraint is not an
+    # equilibrium, and q_v stops short of it by about η × the repulsion.
+    target_relative: bool = True
+    # 1: a pair's margin is reduced only where its distance could, to first order, still
+    # fall to the target's on the straight way there; elsewhere the class margin holds.
+    margin_growth: float = 1.0
 
     def _check(self) -> None:
         self._zeta_above_delta("zeta_q", "delta_q")

@@ -31,6 +31,13 @@ from .navigation import NavigationField
 
 __all__ = ["Governor"]
 
+# Stall detection (``info["stalled"]``): q_v has moved less than STALL_MOTION (rad, infinity
+# norm) for STALL_TIME (s) while short of an admissible target. 0.5 s is several times the
+# closed loop's settling time constants, so a reference merely waiting for the arm to
+# catch up does not count.
+STALL_TIME = 0.5
+STALL_MOTION = 1e-3
+
 
 class Governor:
     """Filters a target ``q_r`` into an applied reference ``q_v`` that the PD+g loop can
@@ -50,7 +57,11 @@ class Governor:
             ``rho_parts`` (attraction, joint_range, repulsion, circulation: (nq,) each),
             ``classes`` (Δ_c per class), ``limiting_class``, ``limiting_sample``,
             ``limiting_pair``, ``active_pairs``, ``min_distance`` (m, at q_v),
-            ``at_target``, ``compute_time`` (s, the whole step), ``dsm_time`` (s) and
+            ``at_target`` (q_v == q_r exactly), ``target_admissible`` (q_r at least δ
+            from every joint limit, obstacle and self pair when it was set),
+            ``stalled`` (q_v has moved less than ``STALL_MOTION`` for ``STALL_TIME``
+            while short of an admissible target: the field is stuck, e.g. in a local
+            minimum or a halt), ``compute_time`` (s, the whole step), ``dsm_time`` (s) and
             ``dsm_share`` (its fraction of the step); and after :meth:`set_target_pose`,
             ``ik`` (the :class:`erg.ik.IKResult`). Built when first read after a step
             (the real-time path only keeps what it is made of).
@@ -60,6 +71,7 @@ class Governor:
     def __init__(self, robot: Any, scene: Any = None, config: Config | None = None):
         self.config = (config if config is not None else Config()).copy()
         self.robot = robot
+        self._bare_robot = robot  # without a declared payload (set_payload)
         self.scene = scene
         self.dsm = DynamicSafetyMargin(robot, scene, self.config)  # checks the gains fit
         self.field = NavigationField(robot, scene, self.config)
@@ -69,6 +81,8 @@ class Governor:
         self._q_v = np.zeros(self.nq)
         self._q_r = np.zeros(self.nq)
         self._ready = False
+        self._still_since = np.zeros(self.nq)  # q_v where it was last seen moving
+        self._still = 0.0  # s since then
         self.last_ik: ik.IKResult | None = None
         # info, or None while it is still to be built from _last (what the last step left).
         self._info: dict[str, Any] | None = {}
@@ -91,9 +105,12 @@ class Governor:
         return self._info
 
     @staticmethod
-    def _step_info(nf, delta, dsm_info, q_v, q_r, last_ik, elapsed: float) -> dict[str, Any]:
+    def _step_info(nf, delta, dsm_info, q_v, q_r, last_ik, elapsed: float, admissible: bool,
+                   still: float) -> dict[str, Any]:
         """The :attr:`info` of a step from what it left: the field value, Δ and the DSM's
-        info, the new q_v, the target, the last IK result and the step's wall time."""
+        info, the new q_v, the target, the last IK result, the step's wall time, whether
+        the target is admissible and how long q_v has been still."""
+        at_target = bool((q_v == q_r).all())  # same shapes: no array_equal checks
         info = {
             "delta": delta,
             "rho": nf.rho,
@@ -109,7 +126,9 @@ class Governor:
             "limiting_pair": dsm_info["limiting_pair"],
             "active_pairs": nf.active_pairs,
             "min_distance": nf.min_distance,
-            "at_target": bool((q_v == q_r).all()),  # same shapes: no array_equal checks
+            "at_target": at_target,
+            "target_admissible": admissible,
+            "stalled": admissible and not at_target and still >= STALL_TIME,
             "compute_time": elapsed,
             "dsm_time": dsm_info["compute_time"],
             "dsm_share": dsm_info["compute_time"] / elapsed,
@@ -135,6 +154,13 @@ class Governor:
         self._q_v, self._q_r = q, q.copy()
         self._ready = True
         self._info, self._last = {}, None
+        self._new_target()
+
+    def _new_target(self) -> None:
+        """Take the field's margins at the new q_r (outside the real-time step) and restart
+        the stall clock."""
+        self.field.set_target(self._q_r)
+        self._still_since, self._still = self._q_v, 0.0
 
     def set_target(self, q_r) -> None:
         """Set the joint-space target. It need not be admissible: ``q_v`` then settles at
@@ -145,6 +171,7 @@ class Governor:
         """
         self._require_reset()
         self._q_r = self._vector(q_r, "q_r")
+        self._new_target()
 
     def set_target_pose(self, pose, **ik_options) -> ik.IKResult:
         """Set the target from an end-effector pose by kinematic inversion (DESIGN.md §5),
@@ -170,11 +197,38 @@ class Governor:
         if not result.reached:
             result = ik.solve_ik(self.robot, pose, self._q_v, margin=nav.delta_q, **ik_options)
         self._q_r = result.q.copy()
+        self._new_target()
         self.last_ik = result
         self.info["ik"] = result
         if not result.reached:
             warnings.warn(f"set_target_pose: {result.message}", RuntimeWarning, stacklevel=2)
         return result
+
+    def set_payload(self, mass: float, com=(0.0, 0.0, 0.0), inertia=None) -> None:
+        """Declare the payload the arm carries, so that the controller's model has it: the
+        DSM predicts with it and PD+g compensates its gravity, so the arm reaches q_r
+        exactly. Undeclared, a payload leaves a static offset ``K_P⁻¹ J_pᵀ m g`` (about
+        0.01–0.04 rad per joint for 0.5 kg on the Panda). Not a real-time call (it
+        rebuilds the model and the DSM); ``q_v`` and ``q_r`` are kept.
+
+        Args:
+            mass: kg, >= 0 (0: no payload, the model given to the constructor).
+            com: (3,) centre of mass in the end-effector frame, m.
+            inertia: (3, 3) about the centre of mass in end-effector axes, kg·m²; default
+                a point mass.
+
+        Raises:
+            ValueError: on bad input (the governor is left as it was).
+        """
+        if not (isinstance(mass, numbers.Real) and math.isfinite(mass) and mass >= 0.0):
+            raise ValueError(f"mass must be a finite number >= 0, got {mass!r}")
+        com = np.asarray(com, dtype=np.float64)
+        robot = self._bare_robot.with_payload(float(mass), com, inertia) if mass > 0.0 else self._bare_robot
+        dsm = DynamicSafetyMargin(robot, self.scene, self.config)
+        field = NavigationField(robot, self.scene, self.config)
+        self.robot, self.dsm, self.field = robot, dsm, field
+        if self._ready:
+            self.field.set_target(self._q_r)
 
     # -- the real-time calls -------------------------------------------------------------
 
@@ -184,7 +238,8 @@ class Governor:
         Evaluates the navigation field ρ at ``q_v`` (one Rust call: ``robot.near_pairs``)
         and the dynamic safety margin Δ from the measured state (one Rust call, the GIL
         released), then ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
-        capped so that ``q_v`` never passes ``q_r``: where it would, it lands on it.
+        capped so that ``q_v`` never passes ``q_r``; within one step (σ·Δ·dt) of an
+        admissible target that no person's margin holds back, ``q_v`` lands on it exactly.
         Nothing else runs but small numpy temporaries; :attr:`info` is built when read.
 
         Args:
@@ -212,19 +267,30 @@ class Governor:
         nf = self.field.evaluate(q_v, q_r)
         delta = self.dsm.evaluate(q, dq, q_v)
 
-        s = dt * delta
+        # σ·Δ·dt: how far the attraction alone would move q_v this tick (ρ_att has norm 1
+        # beyond η).
+        s = dt * delta * nf.scale
         e = q_r - q_v
-        # ρ_att = e / max(‖e‖, η): the attraction moves q_v by s / max(‖e‖, η) of the way
-        # to q_r; at most all of it, and then q_v lands on q_r (moved by the other parts).
-        if s < max(math.sqrt(e @ e), self.field.eta):
-            q_v = q_v + s * nf.rho
+        distance = math.sqrt(e @ e)
+        if s >= distance and self.field.target_admissible and not nf.held.any():
+            # Land: q_v is within one step of an admissible target and no person repels it.
+            # Every other repulsion vanishes at q_r (target-relative margins), so q_r is the
+            # field's equilibrium: finite-time, exact arrival.
+            q_v = q_r
         else:
-            q_v = q_r + s * (nf.rho - nf.attraction)
+            # The attraction moves q_v by w·e; capped at e, so that q_v never passes q_r.
+            w = s / max(distance, self.field.eta)
+            q_v = q_v + (dt * delta) * nf.rho + (min(w, 1.0) - w) * e
         self._q_v = q_v
+        if np.abs(q_v - self._still_since).max() > STALL_MOTION:
+            self._still_since, self._still = q_v, 0.0
+        else:
+            self._still += dt
 
         # The info dict is built from these when read (q_v and q_r are never changed in
         # place, only replaced).
-        self._last = (nf, delta, self.dsm.info, q_v, q_r, self.last_ik, time.perf_counter() - start)
+        self._last = (nf, delta, self.dsm.info, q_v, q_r, self.last_ik, time.perf_counter() - start,
+                      self.field.target_admissible, self._still)
         self._info = None
         return q_v.copy()
 

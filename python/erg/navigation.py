@@ -1,19 +1,42 @@
 """The navigation field ρ(q_v, q_r): the direction of the applied reference (DESIGN.md §3).
 
 Evaluated at the applied reference ``q_v`` (a steady-state configuration, not the measured
-state), ``ρ = ρ_att + ρ_q + ρ_rep + ρ_circ``:
+state), ``ρ = σ · (ρ_att + ρ_q + ρ_rep + ρ_circ)``:
 
 - attraction ``ρ_att = (q_r − q_v) / max(‖q_r − q_v‖, η)``: unit norm far from the target,
-  proportional within the smoothing radius η, so ``q_v`` lands on ``q_r`` without chattering;
+  proportional within the smoothing radius η;
 - joint-range repulsion, per joint ``i``:
-  ``max((ζ_q − (q_v,i − q_min,i)) / (ζ_q − δ_q), 0) − max((ζ_q − (q_max,i − q_v,i)) / (ζ_q − δ_q), 0)``;
+  ``max((ζ_lo,i − (q_v,i − q_min,i)) / (ζ_lo,i − δ_q), 0) − max((ζ_hi,i − (q_max,i − q_v,i)) / (ζ_hi,i − δ_q), 0)``;
 - distance repulsion, for every robot–obstacle, robot–human and self pair ``j`` with signed
-  distance ``d_j`` at ``q_v``: amplitude ``a_j = max((ζ_c − d_j) / (ζ_c − δ_c), 0)`` (ζ_c, δ_c of
+  distance ``d_j`` at ``q_v``: amplitude ``a_j = max((ζ_j − d_j) / (ζ_j − δ_c), 0)`` (δ_c of
   the pair's class: ``obstacles``, ``humans`` or ``self_collision``) along the normalized
   joint-space gradient ``ĝ_j = ∇_q d_j / ‖∇_q d_j‖`` (``J_pᵀ n``, and ``(J_a − J_b)ᵀ n`` for self
-  pairs, as returned by ``robot.distances`` and ``robot.near_pairs``);
+  pairs, as returned by ``robot.near_pairs``);
 - circulation ``ρ_circ`` (see :func:`circulation`): the attraction's component tangent to every
-  active constraint, scaled by ``navigation.circulation`` × the largest repulsion amplitude.
+  active constraint, scaled by ``navigation.circulation`` × the largest repulsion amplitude;
+- ``σ = max(‖e‖, η) / max(‖e‖∞, η)`` with ``e = q_r − q_v``, in [1, √nq]: a positive factor
+  on the whole field, so that Δ is the speed of the joint that has the farthest to go (the
+  joint-speed limits are per joint) whatever the direction; it changes no direction, no
+  equilibrium and no sign of ``ρ · ĝ_j``.
+
+Margins relative to the target.  With the class margins ζ_c (``zeta`` of the class, ``zeta_q``)
+a target inside an influence margin is not an equilibrium: the repulsion at ``q_r`` is not zero
+and ``q_v`` stops short of it.  With ``navigation.target_relative`` (the default) the margins
+are taken from the target's own clearance when the target is set (:meth:`NavigationField.set_target`;
+again whenever ``q_r`` or the scene's obstacle ids change):
+
+- joint sides: ``ζ_lo,i = min(ζ_q, max(q_r,i − q_min,i, δ_q + ε))`` (and alike for the upper
+  side), the class margin ζ_q on a side the target itself violates (closer than δ_q);
+- pairs: ``ζ_j = min(ζ_c, max(d_j(q_r), δ_c + ε) + β ‖∇d_j(q_v)‖ ‖q_r − q_v‖)``, with
+  ``β = navigation.margin_growth``; the class margin ζ_c for pairs the target violates
+  (``d_j(q_r) < δ_c``) and for people, whose margin is never reduced.
+
+So at the target every repulsion vanishes (``d_j(q_r) ≥ ζ_j``) and ``q_r`` is an equilibrium,
+while the barrier stays at δ (the amplitude is 1 at ``d_j = δ_c`` whatever ζ_j).  The growth
+term bounds how much closer than with the class margins a path may pass: pair ``j``'s margin
+is reduced only where its distance could, to first order, still become the target's on the
+way there (``β ‖∇d_j‖ ‖q_r − q_v‖`` is that first-order change for β = 1); far from the target
+the class margins apply as before.  ``docs/method.md`` ("Exact arrival") has the argument.
 
 Why a circulation term.  Attraction and repulsion alone balance on a saddle when the target
 lies straight behind an obstacle: the attraction points into it, the repulsion straight back.
@@ -23,10 +46,10 @@ constraint, it never brings ``q_v`` closer to any obstacle, human, other link or
 within their influence margins, and it vanishes where the attraction does, so it creates no
 equilibrium of its own.
 
-Only the pairs within their influence margin (``d_j < ζ_c``) contribute; the work on them is
-vectorized (no Python loop over pairs).  One evaluation makes one call into the Rust core,
-``robot.near_pairs``, which returns just those pairs (class, distance, gradient) and the
-smallest distance over all of them: no per-pair names, no scene look-up.
+One evaluation makes one call into the Rust core, ``robot.near_pairs`` with unbounded margins:
+every pair (class, distance, gradient) in the core's fixed pair order, which is how the pairs
+are matched to their margins at the target; the work on them is vectorized (no Python loop
+over pairs).
 """
 
 from __future__ import annotations
@@ -46,6 +69,7 @@ __all__ = [
     "joint_range_repulsion",
     "distance_repulsion",
     "circulation",
+    "speed_scale",
 ]
 
 # Gradients shorter than this (m/rad) belong to pairs that q cannot move (e.g. two shapes on
@@ -64,6 +88,12 @@ _TANGENT_FLOOR = 0.1
 
 # The pair classes, in the order of their codes in ``robot.near_pairs`` (0, 1, 2).
 CLASS_NAMES = ("obstacles", "humans", "self_collision")
+_HUMANS = 1
+# Unbounded influence margins: ``near_pairs`` then returns every pair, in its fixed order.
+_UNBOUNDED = np.full(3, np.inf)
+# Smallest width of a target-relative barrier (m for pairs, rad for joint sides): a target
+# within it of δ keeps a repulsion that rises from 0 to 1 over ε instead of a step.
+_EPSILON = 1e-3
 
 
 def attraction(q_v: np.ndarray, q_r: np.ndarray, eta: float) -> np.ndarray:
@@ -81,26 +111,28 @@ def attraction(q_v: np.ndarray, q_r: np.ndarray, eta: float) -> np.ndarray:
     return e / max(math.sqrt(e @ e), eta)
 
 
-def joint_range_repulsion(q_v, q_min, q_max, zeta_q: float, delta_q: float) -> np.ndarray:
-    """Per-joint push away from the joint limits within the influence margin ζ_q.
+def joint_range_repulsion(q_v, q_min, q_max, zeta_q, delta_q: float, zeta_high=None) -> np.ndarray:
+    """Per-joint push away from the joint limits within the influence margin.
 
     Args:
         q_v: (nq,) applied reference, rad.
         q_min, q_max: (nq,) joint ranges, rad.
-        zeta_q: influence margin, rad, > delta_q.
+        zeta_q: influence margin of the lower limits, rad, scalar or (nq,), > delta_q.
         delta_q: static safety margin, rad: the push is 1 at ``delta_q`` from a limit.
+        zeta_high: influence margin of the upper limits, rad, scalar or (nq,); default
+            ``zeta_q``.
 
     Returns:
         (nq,) repulsion: > 0 near ``q_min``, < 0 near ``q_max``, 0 elsewhere.
     """
+    zeta_high = zeta_q if zeta_high is None else zeta_high
     low, high = q_v - q_min, q_max - q_v
-    if low.min() >= zeta_q and high.min() >= zeta_q:  # no joint near a limit: the usual case
+    if (low >= zeta_q).all() and (high >= zeta_high).all():  # no joint near a limit: the usual case
         return np.zeros(q_v.shape)
-    scale = 1.0 / (zeta_q - delta_q)
-    return scale * (np.maximum(zeta_q - low, 0.0) - np.maximum(zeta_q - high, 0.0))
+    return np.maximum(zeta_q - low, 0.0) / (zeta_q - delta_q) - np.maximum(zeta_high - high, 0.0) / (zeta_high - delta_q)
 
 
-def distance_repulsion(gradient: np.ndarray, distance: np.ndarray, zeta, delta):
+def distance_repulsion(gradient: np.ndarray, distance: np.ndarray, zeta, delta, norm=None):
     """Amplitudes and directions of the distance repulsion of P pairs.
 
     Args:
@@ -108,6 +140,7 @@ def distance_repulsion(gradient: np.ndarray, distance: np.ndarray, zeta, delta):
         distance: (P,) signed distances, m.
         zeta: influence margins, m, scalar or (P,).
         delta: safety margins, m, scalar or (P,), < zeta: the amplitude is 1 at ``delta``.
+        norm: (P,) the gradients' norms if already at hand (it is overwritten).
 
     Returns:
         (amplitude (P,) >= 0, direction (P, nq)): ``max((ζ − d) / (ζ − δ), 0)`` and
@@ -115,7 +148,7 @@ def distance_repulsion(gradient: np.ndarray, distance: np.ndarray, zeta, delta):
         ``amplitude @ direction``.
     """
     amplitude = np.maximum((zeta - distance) / (zeta - delta), 0.0)
-    norm = np.sqrt(np.einsum("ij,ij->i", gradient, gradient))
+    norm = np.sqrt(np.einsum("ij,ij->i", gradient, gradient)) if norm is None else norm.copy()
     # 1 / inf = 0: no direction for the gradients below the floor, without a masked divide.
     norm[norm <= _GRADIENT_FLOOR] = np.inf
     return amplitude, gradient * np.divide(1.0, norm, out=norm)[:, None]
@@ -176,16 +209,26 @@ def circulation(rho_att: np.ndarray, normals: np.ndarray, amplitude: float, gain
     return (scale * att_norm / max(math.sqrt(t @ t), _TANGENT_FLOOR * att_norm)) * t
 
 
+def speed_scale(e: np.ndarray, eta: float) -> float:
+    """``σ = max(‖e‖, η) / max(‖e‖∞, η)``: the factor that makes Δ the speed of the joint
+    with the farthest to go (1 for a one-joint move, up to √nq for an all-joint one)."""
+    return max(math.sqrt(e @ e), eta) / max(float(np.abs(e).max(initial=0.0)), eta)
+
+
 @dataclass(frozen=True)
 class FieldValue:
     """One evaluation of the navigation field; every vector is (nq,).
 
     Attributes:
-        rho: the field ρ, the sum of the four parts below.
+        rho: the field ρ = scale × (the sum of the four parts below).
         attraction: ρ_att.
         joint_range: the joint-range repulsion.
         repulsion: the obstacle, human and self-collision repulsion.
         circulation: ρ_circ.
+        scale: σ, the speed factor (see :func:`speed_scale`).
+        held: the part of ``repulsion`` whose margins are not relative to the target (the
+            people's; every pair's without ``navigation.target_relative``): what is left
+            of the field at the target itself.
         active_pairs: number of pairs within their influence margin.
         min_distance: smallest signed distance over all pairs at q_v, m (inf if none).
     """
@@ -195,6 +238,8 @@ class FieldValue:
     joint_range: np.ndarray
     repulsion: np.ndarray
     circulation: np.ndarray
+    scale: float
+    held: np.ndarray
     active_pairs: int
     min_distance: float
 
@@ -204,12 +249,17 @@ class NavigationField:
 
     Args:
         robot: an ``erg.Robot`` (its ``near_pairs`` gives the signed distances and
-            gradients of the pairs within their influence margin).
+            gradients of the pairs).
         scene: an ``erg.Scene``, or None for free space (self-collisions still repel).
             Obstacles may move, be added or removed between evaluations.
-        config: an ``erg.Config``; ``navigation`` gives η, ζ_q, δ_q and the circulation
-            gain, ``obstacles`` / ``humans`` / ``self_collision`` each class's ζ and δ.
-            Read once: later changes to it have no effect.
+        config: an ``erg.Config``; ``navigation`` gives η, ζ_q, δ_q, the circulation gain
+            and the target-relative margins, ``obstacles`` / ``humans`` /
+            ``self_collision`` each class's ζ and δ. Read once: later changes to it have
+            no effect.
+
+    Attributes:
+        target_admissible: whether the target (as of :meth:`set_target`) is at least δ from
+            every joint limit and every obstacle and self pair (people aside: they move).
     """
 
     def __init__(self, robot: Any, scene: Any = None, config: Config | None = None):
@@ -219,6 +269,7 @@ class NavigationField:
         self.scene = scene
         self.eta, self.zeta_q, self.delta_q = nav.eta, nav.zeta_q, nav.delta_q
         self.gain = nav.circulation
+        self.relative, self.growth = nav.target_relative, nav.margin_growth
         self.q_min = np.asarray(robot.q_min, dtype=np.float64)
         self.q_max = np.asarray(robot.q_max, dtype=np.float64)
         tables = [getattr(config, name) for name in CLASS_NAMES]
@@ -226,6 +277,45 @@ class NavigationField:
         self._zeta = np.array([t.zeta for t in tables])
         self._delta = np.array([t.delta for t in tables])
         self._eye = np.eye(robot.nq)
+        self._target: np.ndarray | None = None
+        self._ids: list[int] | None = None
+        self.target_admissible = False
+
+    # -- the margins at the target ------------------------------------------------------
+
+    def _scene_ids(self) -> list[int] | None:
+        return None if self.scene is None else self.scene.ids
+
+    def set_target(self, q_r: np.ndarray) -> None:
+        """Take the margins from the target's clearance (one ``near_pairs`` call at q_r).
+
+        :meth:`evaluate` calls it itself when ``q_r`` or the scene's obstacle ids have
+        changed since; between those, the margins stay frozen (an obstacle approaching a
+        parked arm must still push it away).
+
+        Args:
+            q_r: (nq,) target, rad (float64, finite: not checked here).
+        """
+        cls, distance, _, _ = self.robot.near_pairs(q_r, self.scene, _UNBOUNDED)
+        zeta_c, delta_c = self._zeta[cls], self._delta[cls]
+        clear = distance >= delta_c
+        relative = clear & (cls != _HUMANS) & self.relative
+        # max(d, δ + ε) then min(ζ_c, ·): a pair the target touches still has a barrier of
+        # width ε; one beyond ζ_c is the class's.
+        self._pair_zeta = np.where(relative, np.minimum(zeta_c, np.maximum(distance, delta_c + _EPSILON)), zeta_c)
+        self._pair_zeta_class = zeta_c
+        self._pair_delta = delta_c
+        self._pair_grows = relative & (self._pair_zeta < zeta_c)
+        self._pair_held = ~relative
+        low, high = q_r - self.q_min, self.q_max - q_r
+        zq, dq = self.zeta_q, self.delta_q
+        self._zeta_low = np.where((low >= dq) & self.relative, np.minimum(zq, np.maximum(low, dq + _EPSILON)), zq)
+        self._zeta_high = np.where((high >= dq) & self.relative, np.minimum(zq, np.maximum(high, dq + _EPSILON)), zq)
+        self.target_admissible = bool(clear[cls != _HUMANS].all() and (low >= dq).all() and (high >= dq).all())
+        self._target = np.array(q_r, dtype=np.float64)
+        self._ids = self._scene_ids()
+
+    # -- the field -----------------------------------------------------------------------
 
     def evaluate(self, q_v: np.ndarray, q_r: np.ndarray) -> FieldValue:
         """ρ at ``q_v`` towards ``q_r``.
@@ -237,31 +327,53 @@ class NavigationField:
         Returns:
             The field and its parts.
         """
+        if self._target is None or (q_r != self._target).any() or self._ids != self._scene_ids():
+            self.set_target(q_r)
+        e = q_r - q_v
         att = attraction(q_v, q_r, self.eta)
-        joint = joint_range_repulsion(q_v, self.q_min, self.q_max, self.zeta_q, self.delta_q)
+        joint = joint_range_repulsion(q_v, self.q_min, self.q_max, self._zeta_low, self.delta_q, self._zeta_high)
 
-        # Only the pairs within their influence margin, from the core.
-        cls, distance, gradient, min_distance = self.robot.near_pairs(q_v, self.scene, self._zeta)
-        active = distance.size
-        if active:
-            amplitude, direction = distance_repulsion(gradient, distance, self._zeta[cls], self._delta[cls])
-            rep = amplitude @ direction
-        else:
-            rep = np.zeros(att.shape)
+        cls, distance, gradient, min_distance = self.robot.near_pairs(q_v, self.scene, _UNBOUNDED)
+        if distance.size != self._pair_zeta.size:  # pairs added or removed in place
+            self.set_target(q_r)
+        # The class margin bounds every pair's margin: only those pairs can be active.
+        near = np.flatnonzero(distance < self._pair_zeta_class)
+        active = 0
+        rep, held = np.zeros(att.shape), np.zeros(att.shape)
+        if near.size:
+            zeta = self._pair_zeta[near]
+            norm = np.sqrt(np.einsum("ij,ij->i", gradient[near], gradient[near]))
+            if self.growth > 0.0:
+                grow = self._pair_grows[near]
+                if grow.any():
+                    reach = self.growth * math.sqrt(e @ e)
+                    zeta = np.where(grow, np.minimum(self._pair_zeta_class[near], zeta + reach * norm), zeta)
+            amplitude, direction = distance_repulsion(gradient[near], distance[near], zeta, self._pair_delta[near], norm)
+            on = amplitude > 0.0
+            active = int(on.sum())
+            if active:
+                amplitude, direction = amplitude[on], direction[on]
+                rep = amplitude @ direction
+                held_rows = self._pair_held[near][on]
+                if held_rows.any():
+                    held = amplitude[held_rows] @ direction[held_rows]
 
         if self.gain > 0.0 and active:
-            # The joints within ζ_q of a limit are active constraints too.
+            # The joints within their margin of a limit are active constraints too.
             normals = np.concatenate((direction, self._eye[joint != 0.0])) if joint.any() else direction
             circ = circulation(att, normals, float(amplitude.max()), self.gain)
         else:
             circ = np.zeros(att.shape)
 
+        scale = speed_scale(e, self.eta)
         return FieldValue(
-            rho=att + joint + rep + circ,
+            rho=scale * (att + joint + rep + circ),
             attraction=att,
             joint_range=joint,
             repulsion=rep,
             circulation=circ,
+            scale=scale,
+            held=held,
             active_pairs=active,
             min_distance=min_distance,
         )
