@@ -47,12 +47,17 @@ BEFORE = {
     "gains": {"kp": [120.0, 120.0, 120.0, 100.0, 50.0, 45.0, 15.0], "kd": [20.0, 30.0, 20.0, 20.0, 3.0, 3.0, 1.0]},
     "eta": 0.05,
 }
-#: Stiffer proximal joints, damped about critically at mid-range inertias. Joints 1 and 3 keep
-#: K_D = 20-25: their damping sets the largest eigenvalue of dt·M⁻¹K_D (1.54 over random
-#: configurations, below the 2 at which the 1 ms symplectic Euler steps of the prediction and
-#: of the plant turn unstable); joints 2 and 4 do not enter it.
-STIFF = {"kp": [200.0, 250.0, 150.0, 200.0, 50.0, 45.0, 15.0], "kd": [25.0, 35.0, 20.0, 25.0, 3.0, 3.0, 1.0]}
-STIFFER = {"kp": [300.0, 300.0, 200.0, 250.0, 60.0, 50.0, 15.0], "kd": [25.0, 40.0, 20.0, 30.0, 3.0, 3.0, 1.0]}
+#: The previous gains with joints 1 and 3 damped at 10 instead of 20 N·m·s/rad. With joint 2
+#: near 0 the axes of joints 1 and 3 line up, and their counter-rotation moves almost no mass:
+#: dt·λ_max(M⁻¹K_D) reaches 1.46 there. Symplectic Euler on a damper whose velocity is
+#: measured one tick late (v ← v − a·v_prev, a = dt·λ) is stable only for a < 1: with the
+#: scenario plant's one tick of delay the previous gains blow that mode up (joint speeds
+#: beyond 3× their limit, measured on targets with joint 2 near 0). Joints 1 and 3 at 10 give
+#: a = 0.75; joints 2 and 4 do not enter that mode.
+STABLE = {"kp": BEFORE["gains"]["kp"], "kd": [10.0, 30.0, 10.0, 20.0, 3.0, 3.0, 1.0]}
+#: Stiffer proximal joints (smaller tracking lag K_D/K_P · q̇ and payload offset), joints 2 and
+#: 4 damped about critically at mid-range inertias; a = 0.76.
+STABLE_STIFF = {"kp": [200.0, 250.0, 200.0, 200.0, 50.0, 45.0, 15.0], "kd": [10.0, 40.0, 10.0, 30.0, 3.0, 3.0, 1.0]}
 
 
 def variant(kappa_scale: float = 1.0, kappa: dict | None = None, gains: dict | None = None,
@@ -68,13 +73,14 @@ def variant(kappa_scale: float = 1.0, kappa: dict | None = None, gains: dict | N
 
 VARIANTS = {
     "before": variant(),
-    "kappa x2": variant(2.0),
     "kappa x3": variant(3.0),
-    "kappa x4": variant(4.0),
-    "kappa x3, stiff": variant(3.0, gains=STIFF),
-    "kappa x3, stiffer": variant(3.0, gains=STIFFER),
-    "kappa x3, stiff, ee x2": variant(3.0, {"ee_speed": 2.0}, gains=STIFF),
-    "kappa x3, stiff, eta 0.01": variant(3.0, gains=STIFF, eta=0.01),
+    "stable": variant(gains=STABLE),
+    "kappa x2, stable": variant(2.0, gains=STABLE),
+    "kappa x3, stable": variant(3.0, gains=STABLE),
+    "kappa x3, stable stiff": variant(3.0, gains=STABLE_STIFF),
+    "kappa x4, stable stiff": variant(4.0, gains=STABLE_STIFF),
+    "kappa x3, stable stiff, ee x2": variant(3.0, {"ee_speed": 2.0}, gains=STABLE_STIFF),
+    "kappa x3, stable stiff, eta 0.01": variant(3.0, gains=STABLE_STIFF, eta=0.01),
     "shipped": None,  # erg.Config() as it is now
 }
 
@@ -86,7 +92,10 @@ def run_variant(overrides, targets, q0, robot, mismatch: bool):
     out = []
     for q_r in targets:
         bound = time_optimal_bound(q0, q_r, robot.dq_max)
-        out.append((bound, run_to_target(gov, plant, q0, q_r, duration=3.0 * bound + 1.0)))
+        # Mismatched, the arm never arrives (the undeclared payload's static offset): the
+        # motion itself, where the limits are approached, is what is judged.
+        duration = 1.5 * bound + 0.5 if mismatch else 3.0 * bound + 1.0
+        out.append((bound, run_to_target(gov, plant, q0, q_r, duration=duration)))
     return out
 
 

@@ -24,7 +24,7 @@ ALL_KEYS = {
     "obstacles": {"kappa", "delta", "zeta"},
     "self_collision": {"kappa", "delta", "zeta"},
     "humans": {"kappa", "delta", "zeta", "approach_speed"},
-    "navigation": {"eta", "zeta_q", "delta_q", "circulation"},
+    "navigation": {"eta", "zeta_q", "delta_q", "circulation", "target_relative", "margin_growth"},
 }
 
 # every scalar float key with its lower-bound rule: "pos" (> 0) or "nonneg" (>= 0)
@@ -57,6 +57,7 @@ FLOAT_KEYS = [
     ("navigation", "zeta_q", "pos"),
     ("navigation", "delta_q", "nonneg"),
     ("navigation", "circulation", "nonneg"),
+    ("navigation", "margin_growth", "nonneg"),
 ]
 KAPPAS = [(t, k) for t, k, _ in FLOAT_KEYS if k == "kappa"]
 DELTAS = [(t, k) for t, k, r in FLOAT_KEYS if r == "nonneg" and "delta" in k]
@@ -96,7 +97,8 @@ def test_defaults_panda():
     assert (c.humans.delta, c.humans.zeta) == (0.05, 0.3)
     assert c.humans.approach_speed == 0.0
     n = c.navigation
-    assert (n.eta, n.zeta_q, n.delta_q, n.circulation) == (0.05, 0.3, 0.05, 0.5)
+    assert (n.eta, n.zeta_q, n.delta_q, n.circulation) == (1e-3, 0.3, 0.05, 0.5)
+    assert n.target_relative is True and n.margin_growth == 1.0
     c.check_robot(7)
 
 

@@ -79,7 +79,8 @@ def _pair_margin(j, kind, other, q_v, q_r, scene, groups, cfg):
     zeta = min(table.zeta, max(d_r, table.delta + 1e-3))
     if zeta < table.zeta:
         g = ROBOT.distances(q_v, scene)["gradient"][j]
-        zeta = min(table.zeta, zeta + cfg.navigation.margin_growth * np.linalg.norm(g) * np.linalg.norm(q_r - q_v))
+        reach = max(np.linalg.norm(q_r - q_v) - cfg.navigation.eta, 0.0)
+        zeta = min(table.zeta, zeta + cfg.navigation.margin_growth * np.linalg.norm(g) * reach)
     return zeta
 
 

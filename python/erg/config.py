@@ -625,7 +625,7 @@ class NavigationConfig(_Table):
         and self pairs from the target's own clearance (never more than the class's ζ, the
         people's never), so that an admissible target inside ζ is reached exactly.
     margin_growth: β >= 0, how fast a reduced pair margin grows back to the class's ζ
-        away from the target: ``ζ_j = min(ζ_c, d_j(q_r) + β ‖∇d_j‖ ‖q_r − q_v‖)``.
+        away from the target: ``ζ_j = min(ζ_c, d_j(q_r) + β ‖∇d_j‖ max(‖q_r − q_v‖ − η, 0))``.
     """
 
     _table: ClassVar[str] = "navigation"
@@ -638,9 +638,11 @@ class NavigationConfig(_Table):
         "margin_growth": _nonnegative,
     }
 
-    # 0.05 rad ≈ 3°: below it the attraction is proportional, so q_v lands on
-    # q_r without chattering; above it ρ_att has unit norm.
-    eta: float = 0.05
+    # 1 mrad: ρ_att has unit norm until q_v is within a step or two of q_r, where the
+    # governor lands it exactly. A larger η only slows the last approach: q_v then
+    # creeps in exponentially at the rate σ·Δ/η, which near obstacles (Δ of a few
+    # 0.01 rad/s) takes seconds (benches/tune_defaults.py).
+    eta: float = 1e-3
     # 0.3 rad ≈ 17°: repulsion from a joint limit starts a few degrees before
     # reaching it, small against the 3.5–5.9 rad ranges.
     zeta_q: float = 0.3

@@ -27,8 +27,8 @@ again whenever ``q_r`` or the scene's obstacle ids change):
 
 - joint sides: ``ζ_lo,i = min(ζ_q, max(q_r,i − q_min,i, δ_q + ε))`` (and alike for the upper
   side), the class margin ζ_q on a side the target itself violates (closer than δ_q);
-- pairs: ``ζ_j = min(ζ_c, max(d_j(q_r), δ_c + ε) + β ‖∇d_j(q_v)‖ ‖q_r − q_v‖)``, with
-  ``β = navigation.margin_growth``; the class margin ζ_c for pairs the target violates
+- pairs: ``ζ_j = min(ζ_c, max(d_j(q_r), δ_c + ε) + β ‖∇d_j(q_v)‖ max(‖q_r − q_v‖ − η, 0))``,
+  with ``β = navigation.margin_growth``; the class margin ζ_c for pairs the target violates
   (``d_j(q_r) < δ_c``) and for people, whose margin is never reduced.
 
 So at the target every repulsion vanishes (``d_j(q_r) ≥ ζ_j``) and ``q_r`` is an equilibrium,
@@ -36,7 +36,9 @@ while the barrier stays at δ (the amplitude is 1 at ``d_j = δ_c`` whatever ζ_
 term bounds how much closer than with the class margins a path may pass: pair ``j``'s margin
 is reduced only where its distance could, to first order, still become the target's on the
 way there (``β ‖∇d_j‖ ‖q_r − q_v‖`` is that first-order change for β = 1); far from the target
-the class margins apply as before.  ``docs/method.md`` ("Exact arrival") has the argument.
+the class margins apply as before. Within η of the target, where the attraction weakens
+in proportion, the margins stay the target's: an active pair is then one whose distance is
+below the target's, and its repulsion points (to first order) towards the target too.  ``docs/method.md`` ("Exact arrival") has the argument.
 
 Why a circulation term.  Attraction and repulsion alone balance on a saddle when the target
 lies straight behind an obstacle: the attraction points into it, the repulsion straight back.
@@ -346,7 +348,9 @@ class NavigationField:
             if self.growth > 0.0:
                 grow = self._pair_grows[near]
                 if grow.any():
-                    reach = self.growth * math.sqrt(e @ e)
+                    # From η on: within it the attraction is proportional, and frozen margins
+                    # keep every active repulsion pointing towards q_r (see the module doc).
+                    reach = self.growth * max(math.sqrt(e @ e) - self.eta, 0.0)
                     zeta = np.where(grow, np.minimum(self._pair_zeta_class[near], zeta + reach * norm), zeta)
             amplitude, direction = distance_repulsion(gradient[near], distance[near], zeta, self._pair_delta[near], norm)
             on = amplitude > 0.0

@@ -87,6 +87,7 @@ class Reach:
             ``distance_stride`` ticks; inf in free space).
         min_self_distance: smallest self-collision distance of the true state, m.
         final_error: ``|q − q_r|∞`` at the end, rad.
+        stalled: the run stopped because the governor reported ``info["stalled"]``.
     """
 
     time: float | None
@@ -98,6 +99,7 @@ class Reach:
     min_distance: float = math.inf
     min_self_distance: float = math.inf
     final_error: float = math.inf
+    stalled: bool = False
 
     @property
     def most_limiting(self) -> str:
@@ -118,7 +120,8 @@ class Reach:
 
 
 def run_to_target(gov, plant, q0, q_r=None, *, pose=None, duration: float = 8.0, hold: float = 0.3,
-                  distance_stride: int = 10, scene=None, v_max: float = 1.7, omega_max: float = 2.5) -> Reach:
+                  distance_stride: int = 10, scene=None, v_max: float = 1.7, omega_max: float = 2.5,
+                  stop_on_stall: bool = False) -> Reach:
     """Drive the plant from rest at ``q0`` to ``q_r`` (or the pose, by ``set_target_pose``)
     under the governor and time the arrival.
 
@@ -137,6 +140,7 @@ def run_to_target(gov, plant, q0, q_r=None, *, pose=None, duration: float = 8.0,
         distance_stride: distances of the true state are checked every this many ticks.
         scene: the scene the distances are checked against (default: the governor's).
         v_max, omega_max: the Cartesian speed limits, m/s and rad/s.
+        stop_on_stall: stop as soon as the governor reports ``info["stalled"]``.
     """
     robot = gov.robot
     dt = plant.dt
@@ -153,6 +157,7 @@ def run_to_target(gov, plant, q0, q_r=None, *, pose=None, duration: float = 8.0,
     limiting: Counter = Counter()
     range_margin = min_distance = min_self = math.inf
     arrived = landed = None
+    stalled = False
     n = int(round(duration / dt))
     k = 0
     while k < n:
@@ -184,7 +189,10 @@ def run_to_target(gov, plant, q0, q_r=None, *, pose=None, duration: float = 8.0,
         k += 1
         if arrived is not None and landed is not None and k * dt - max(arrived, landed) >= hold:
             break
+        if stop_on_stall and info["stalled"]:
+            stalled = True
+            break
     q, _ = plant.state
     names = ("torque", "joint_speed", "ee_linear", "ee_angular")
     return Reach(arrived, landed, k * dt, limiting, dict(zip(names, worst.tolist())), range_margin,
-                 min_distance, min_self, float(np.max(np.abs(q - q_r))))
+                 min_distance, min_self, float(np.max(np.abs(q - q_r))), stalled)
