@@ -58,6 +58,20 @@ STABLE = {"kp": BEFORE["gains"]["kp"], "kd": [10.0, 30.0, 10.0, 20.0, 3.0, 3.0, 
 #: Stiffer proximal joints (smaller tracking lag K_D/K_P · q̇ and payload offset), joints 2 and
 #: 4 damped about critically at mid-range inertias; a = 0.76.
 STABLE_STIFF = {"kp": [200.0, 250.0, 200.0, 200.0, 50.0, 45.0, 15.0], "kd": [10.0, 40.0, 10.0, 30.0, 3.0, 3.0, 1.0]}
+#: The same bound on that mode (a = 0.75) shared unevenly: it weighs joint 3's damping about
+#: twice joint 1's, and joint 1 is the heavy one (M_11 up to 3.6 kg·m² against M_33 ≤ 1.5),
+#: whose lightly damped swing (decay rate K_D / 2M) set the time-to-target of the worst
+#: targets; joint 3 softer so that its lower damping still leaves ζ ≈ 0.3–0.6.
+BALANCED = {"kp": [200.0, 250.0, 120.0, 200.0, 50.0, 45.0, 15.0], "kd": [15.0, 40.0, 8.0, 30.0, 3.0, 3.0, 1.0]}
+#: With K_D bounded, the swing a joint is left with when q_v stops (the coupling torques of the
+#: other joints over K_P, and the lag K_D/K_P · q̇) shrinks as 1/K_P while its decay rate
+#: K_D/2M stays: stiffer joints 1 and 3 arrive sooner even though less damped.
+STIFF_13 = {"kp": [400.0, 300.0, 300.0, 250.0, 50.0, 45.0, 15.0], "kd": [10.0, 40.0, 10.0, 30.0, 3.0, 3.0, 1.0]}
+STIFF_13_BALANCED = {"kp": STIFF_13["kp"], "kd": BALANCED["kd"]}
+#: Joints 1 and 3 also swing together (their common mode, heavy, damped by K_D,1 + K_D,3),
+#: which the light counter-rotation bound leaves room for when joint 1 takes most of the
+#: damping: a = 0.81 with 22 and 6.
+STIFF_13_J1 = {"kp": [400.0, 300.0, 200.0, 250.0, 50.0, 45.0, 15.0], "kd": [22.0, 40.0, 6.0, 30.0, 3.0, 3.0, 1.0]}
 
 
 def variant(kappa_scale: float = 1.0, kappa: dict | None = None, gains: dict | None = None,
@@ -79,9 +93,14 @@ VARIANTS = {
     "kappa x3, stable": variant(3.0, gains=STABLE),
     "kappa x3, stable stiff": variant(3.0, gains=STABLE_STIFF),
     "kappa x4, stable stiff": variant(4.0, gains=STABLE_STIFF),
+    "kappa x3, balanced": variant(3.0, gains=BALANCED),
+    "kappa x4, balanced": variant(4.0, gains=BALANCED),
+    "kappa x3, stiff 1-3": variant(3.0, gains=STIFF_13),
+    "kappa x3, stiff 1-3 balanced": variant(3.0, gains=STIFF_13_BALANCED),
+    "kappa x3, stiff 1-3, damped 1": variant(3.0, gains=STIFF_13_J1),
     "kappa x3, stable stiff, ee x2": variant(3.0, {"ee_speed": 2.0}, gains=STABLE_STIFF),
     "kappa x3, stable stiff, eta 0.01": variant(3.0, gains=STABLE_STIFF, eta=0.01),
-    "shipped": None,  # erg.Config() as it is now
+    "shipped": None,  # erg.Config() as it is now: kappa x3, stiff 1-3, η 1 mrad
 }
 
 

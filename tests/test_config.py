@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from erg.config import Config, GainsConfig, TorqueConfig
 
-PANDA_KP = [120, 120, 120, 100, 50, 45, 15]
-PANDA_KD = [20, 30, 20, 20, 3, 3, 1]
+PANDA_KP = [400, 300, 300, 250, 50, 45, 15]
+PANDA_KD = [10, 40, 10, 30, 3, 3, 1]
 
 ALL_KEYS = {
     "gains": {"kp", "kd"},

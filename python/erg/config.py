@@ -307,19 +307,25 @@ class _Table:
             )
 
 
-# Defaults of the gains: the usual joint-impedance stiffness for the Panda
-# (Franka example controllers / literature): stiff proximal joints, soft wrist.
-_PANDA_KP = (120.0, 120.0, 120.0, 100.0, 50.0, 45.0, 15.0)  # N·m/rad
-# Damping about critical, kd_i ≈ 2 √(kp_i M_ii) with M_ii the ready pose's joint
-# inertias (0.53, 1.55, 0.98, 0.96, 0.043, 0.054, 0.0067 kg·m²); joint 7 is
-# already over-damped at 1 and cannot take more. Why not lighter: the DSM predicts
-# with the controller's model, so an unmodelled payload leaves a static error
-# whose predicted transient must have died out by the end of the horizon for the
-# terminal condition (E_N ≤ E_max ≈ 0.1 J) to let the reference move; with the
-# literature's ζ ≈ 0.3 a 1 kg payload keeps E_N above E_max at rest and the arm
-# stalls. Why not heavier: symplectic Euler at 1 ms needs dt·λ(M⁻¹K_D) < 2 on
-# every mode; these give at most 1.4 over random configurations.
-_PANDA_KD = (20.0, 30.0, 20.0, 20.0, 3.0, 3.0, 1.0)  # N·m·s/rad
+# Defaults of the gains, from benches/tune_defaults.py (speed against safety under the
+# scenario plant's mismatch). Damping is bounded by the 1 ms loop: with joint 2 near 0 the
+# axes of joints 1 and 3 line up and their counter-rotation moves almost no mass, so
+# dt·λ_max(M⁻¹K_D) is large there (1.46 with K_D,1 = K_D,3 = 20). A damper whose velocity
+# is measured one tick late (the scenario plant's delay; v ← v − a·v_prev, a = dt·λ) is
+# stable only for a < 1: at 20 that mode blew up to 3× the joint-speed limit. Joints 1
+# and 3 are damped at 10 (a = 0.76 over random configurations with joint 2 near 0);
+# joints 2 and 4 do not enter that mode and are damped about critically at mid-range
+# inertias (M_22 ≈ 1.5, M_44 ≈ 1 kg·m²); the wrist as before (joint 7 is over-damped at
+# 1 and cannot take more). Stiffness: with K_D bounded, the swing a joint is left with
+# when q_v stops (the lag K_D/K_P · q̇ and the other joints' coupling torques over K_P)
+# shrinks as 1/K_P while its decay rate K_D/2M stays, so the proximal joints are stiff:
+# the time-to-target fell from 2.3 to 1.9× the time-optimal bound (median) against the
+# previous (120, 120, 120, 100) / (20, 30, 20, 20). Stiffer joints also shrink the static
+# offset of an undeclared payload (K_P⁻¹ J_pᵀ m g) and its energy, which the terminal
+# condition sees (E_N ≤ E_max ≈ 0.1 J); symplectic Euler at 1 ms stays well inside its
+# stability bound (dt·λ(M⁻¹K_D) < 2 without delay; ω·dt ≤ 0.2 for the stiffness).
+_PANDA_KP = (400.0, 300.0, 300.0, 250.0, 50.0, 45.0, 15.0)  # N·m/rad
+_PANDA_KD = (10.0, 40.0, 10.0, 30.0, 3.0, 3.0, 1.0)  # N·m·s/rad
 
 
 @dataclass(eq=False)
@@ -333,8 +339,8 @@ class GainsConfig(_Table):
     _table: ClassVar[str] = "gains"
     _checks: ClassVar[dict[str, Any]] = {"kp": _gain_array, "kd": _gain_array}
 
-    # See _PANDA_KP / _PANDA_KD: literature stiffness, gentle enough for torque
-    # limits of 87/12 N·m, with about critical damping.
+    # See _PANDA_KP / _PANDA_KD: stiff proximal joints, damping bounded by the 1 ms
+    # loop's delay on joints 1 and 3.
     kp: np.ndarray = field(default_factory=lambda: np.array(_PANDA_KP))
     kd: np.ndarray = field(default_factory=lambda: np.array(_PANDA_KD))
 
@@ -430,10 +436,10 @@ class TerminalConfig(_Table):
     # The automatic threshold on the Panda is small: 0.33 J at the ready pose in free
     # space (bounded by the self pairs, (d − δ)² / (2 L_s)), 0.07 J in the benchmark
     # scene (bounded by the obstacles), far less where shapes are a few cm apart.
-    # 50 rad/(J·s) gives Δ ≈ 1 rad/s
-    # with 0.02 J of headroom and still ~0.3 rad/s in those folded postures; with
+    # 150 rad/(J·s) gives Δ ≈ 3 rad/s
+    # with 0.02 J of headroom and still ~1 rad/s in those folded postures; with
     # 1 rad/(J·s) the reference would crawl at a few centiradians per second.
-    kappa: float = 50.0
+    kappa: float = 150.0
     # "auto": the threshold adapts to q_v and to the scene instead of a fixed
     # guess that is either too small (stalls) or too large (not invariant).
     energy_max: Union[float, str] = "auto"
@@ -449,9 +455,14 @@ class TorqueConfig(_Table):
     _table: ClassVar[str] = "torque"
     _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "delta": _nonnegative}
 
-    # The binding limits are the Panda wrist's 12 N·m; a 5 N·m margin is a
-    # comfortable part of that, and 0.2·5 = 1 rad/s.
-    kappa: float = 0.2
+    # The binding limits are the Panda wrist's 12 N·m: Δ = 3 rad/s with a 5 N·m
+    # margin. All the κ are 3× what puts κ·margin at 1 rad/s with a comfortable
+    # margin: at 1× the arm used at most ~40 % of any limit and took 2.3–2.9× the
+    # time-optimal bound; 3× takes ~1.9× and stays within every limit under the
+    # scenario plant's full mismatch; 4× gains little more (benches/tune_defaults.py).
+    # Discrete-time bound: one step changes the torque by at most
+    # K_P·dt·κ·margin (0.24·margin at K_P = 400): below the margin itself.
+    kappa: float = 0.6
     # 1 N·m: above the torque sensing noise and model error of a Panda, small
     # against the 12 N·m wrist limit.
     delta: float = 1.0
@@ -467,9 +478,9 @@ class JointPositionConfig(_Table):
     _table: ClassVar[str] = "joint_position"
     _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "delta": _nonnegative}
 
-    # Panda ranges are ~3.5–5.9 rad; 0.5 rad from the nearest limit is
-    # comfortable, and 2·0.5 = 1 rad/s.
-    kappa: float = 2.0
+    # Panda ranges are ~3.5–5.9 rad: Δ = 3 rad/s at 0.5 rad from the nearest
+    # limit (3× the 1 rad/s rule, see [torque]).
+    kappa: float = 6.0
     # 0.05 rad ≈ 3°: keeps clear of the hardware end stops / the libfranka
     # safety reflexes close to the limits.
     delta: float = 0.05
@@ -486,9 +497,10 @@ class JointSpeedConfig(_Table):
     _table: ClassVar[str] = "joint_speed"
     _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "delta": _nonnegative}
 
-    # Limits are 2.175–2.61 rad/s; a 1 rad/s margin is comfortable, and
-    # 1·1 = 1 rad/s.
-    kappa: float = 1.0
+    # Limits are 2.175–2.61 rad/s: Δ = 3 rad/s with a 1 rad/s margin, so q_v's
+    # fastest joint can approach the limit (Δ is that joint's speed, see
+    # erg.navigation's σ); at rest Δ ≤ 3·2.075 ≈ 6 rad/s, 6 mrad per 1 ms tick.
+    kappa: float = 3.0
     # 0.1 rad/s ≈ 5% of the limit: room for velocity estimation noise.
     delta: float = 0.1
 
@@ -513,9 +525,9 @@ class EESpeedConfig(_Table):
         "delta_angular": _nonnegative,
     }
 
-    # A 0.5 m/s (or 0.5 rad/s) margin is comfortable against 1.7 m/s /
-    # 2.5 rad/s, and 2·0.5 = 1 rad/s.
-    kappa: float = 2.0
+    # Δ = 3 rad/s with a 0.5 m/s (or 0.5 rad/s) margin against 1.7 m/s /
+    # 2.5 rad/s. The angular limit is what limits random joint moves most.
+    kappa: float = 6.0
     # Franka's documented Cartesian limits.
     v_max: float = 1.7
     omega_max: float = 2.5
@@ -559,8 +571,9 @@ class ObstaclesConfig(_DistanceClass):
 
     _table: ClassVar[str] = "obstacles"
 
-    # 0.1 m of clearance is comfortable for an arm link, and 10·0.1 = 1 rad/s.
-    kappa: float = 10.0
+    # Δ = 3 rad/s with 0.1 m of clearance. Discrete-time bound: one step
+    # changes a distance by at most ~1.5 m/rad · dt·κ·margin = 0.05·margin.
+    kappa: float = 30.0
     # 1 cm: covers the modelling error of the URDF collision primitives.
     delta: float = 0.01
     # 15 cm: about a link's diameter, so the repulsion starts early enough to
@@ -578,8 +591,8 @@ class SelfCollisionConfig(_DistanceClass):
     _table: ClassVar[str] = "self_collision"
 
     # Self distances are small by construction (links pass a few cm apart in
-    # normal postures): a 5 cm margin is comfortable, and 20·0.05 = 1 rad/s.
-    kappa: float = 20.0
+    # normal postures): Δ = 3 rad/s with a 5 cm margin.
+    kappa: float = 60.0
     # 5 mm: the URDF collision capsules are already conservative.
     delta: float = 0.005
     # 5 cm: act only when two links are actually closing on each other, so
