@@ -143,7 +143,7 @@ def test_gains_are_copied_from_input():
     kp = np.array(PANDA_KP, dtype=float)
     c = Config(gains={"kp": kp, "kd": PANDA_KD})
     kp[0] = 1.0
-    assert c.gains.kp[0] == 120.0
+    assert c.gains.kp[0] == PANDA_KP[0]
 
 
 def test_integers_become_floats():
