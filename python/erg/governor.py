@@ -177,10 +177,10 @@ class Governor:
         """Set the target from an end-effector pose by kinematic inversion (DESIGN.md §5),
         started from the current ``q_v``. Not a real-time call (a few ms).
 
-        Joint-limit margin: the solution is sought ``navigation.zeta_q`` from the limits,
-        outside the joint-range repulsion, so that ``q_v`` can land on it exactly; only if
-        the pose cannot be reached there is it sought ``navigation.delta_q`` from them (the
-        static margin), and ``q_v`` then settles at an approximation within ``zeta_q``.
+        Joint-limit margin: the solution is sought ``navigation.zeta_q`` from the limits
+        (a posture clear of them); only if the pose cannot be reached there is it sought
+        ``navigation.delta_q`` from them (the static margin). Either is landed on exactly
+        when admissible: the field's margins are taken from the target's clearance.
 
         Args:
             pose: (4, 4) world pose of the end-effector frame (a rigid transform).
@@ -207,8 +207,8 @@ class Governor:
     def set_payload(self, mass: float, com=(0.0, 0.0, 0.0), inertia=None) -> None:
         """Declare the payload the arm carries, so that the controller's model has it: the
         DSM predicts with it and PD+g compensates its gravity, so the arm reaches q_r
-        exactly. Undeclared, a payload leaves a static offset ``K_P⁻¹ J_pᵀ m g`` (about
-        0.01–0.04 rad per joint for 0.5 kg on the Panda). Not a real-time call (it
+        exactly. Undeclared, a payload leaves a static offset ``K_P⁻¹ J_pᵀ m g`` (up to
+        0.01–0.03 rad per joint for 0.5 kg on the Panda with the default gains). Not a real-time call (it
         rebuilds the model and the DSM); ``q_v`` and ``q_r`` are kept.
 
         Args:
