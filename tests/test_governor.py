@@ -316,7 +316,9 @@ def test_pose_targets_are_reached():
     poses = [ROBOT.frame_placement(q, ROBOT.ee_frame) for q in targets]
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # an unreachable pose warns: fail on it
-        runs = run_all([{"q_r": None, "pose": T, "duration": 6.0} for T in poses], payload=0.0, extra=1.5)
+        # 3 s after q_v lands: joints 1 and 3 are lightly damped (K_D = 10, bounded by the
+        # one-tick delay), so the last millimetre takes a while in stretched postures.
+        runs = run_all([{"q_r": None, "pose": T, "duration": 6.0} for T in poses], payload=0.0, extra=3.0)
     for i, (run, T) in enumerate(zip(runs, poses)):
         assert run.reached, f"pose {i}: q_v {np.max(np.abs(run.q_v - run.q_r)):.2e} rad from the IK solution"
         X = _plant_ee_pose(run.q)

@@ -525,9 +525,12 @@ class EESpeedConfig(_Table):
         "delta_angular": _nonnegative,
     }
 
-    # Δ = 3 rad/s with a 0.5 m/s (or 0.5 rad/s) margin against 1.7 m/s /
-    # 2.5 rad/s. The angular limit is what limits random joint moves most.
-    kappa: float = 6.0
+    # Δ = 1.5 rad/s with a 0.5 m/s (or 0.5 rad/s) margin against 1.7 m/s /
+    # 2.5 rad/s: half the other classes' 3×. The angular limit is what limits random
+    # joint moves most, and at 6 (3×) an undeclared 1 kg payload took the hand to
+    # 1.003× its angular limit (tests/test_governor.py): the prediction's error on the
+    # hand's speed is larger than delta_angular there.
+    kappa: float = 3.0
     # Franka's documented Cartesian limits.
     v_max: float = 1.7
     omega_max: float = 2.5
