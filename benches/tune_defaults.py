@@ -100,7 +100,7 @@ VARIANTS = {
     "kappa x3, stiff 1-3, damped 1": variant(3.0, gains=STIFF_13_J1),
     "kappa x3, stable stiff, ee x2": variant(3.0, {"ee_speed": 2.0}, gains=STABLE_STIFF),
     "kappa x3, stable stiff, eta 0.01": variant(3.0, gains=STABLE_STIFF, eta=0.01),
-    "shipped": None,  # erg.Config() as it is now: kappa x3, stiff 1-3, η 1 mrad
+    "shipped": None,  # erg.Config() as it is now: "kappa x3, stiff 1-3" with ee_speed kappa x1.5, η 1 mrad
 }
 
 
