@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from erg.config import Config, GainsConfig, TorqueConfig
 
-PANDA_KP = [120, 120, 120, 100, 50, 45, 15]
-PANDA_KD = [20, 30, 20, 20, 3, 3, 1]
+PANDA_KP = [400, 300, 300, 250, 50, 45, 15]
+PANDA_KD = [10, 40, 10, 30, 3, 3, 1]
 
 ALL_KEYS = {
     "gains": {"kp", "kd"},
@@ -24,7 +24,7 @@ ALL_KEYS = {
     "obstacles": {"kappa", "delta", "zeta"},
     "self_collision": {"kappa", "delta", "zeta"},
     "humans": {"kappa", "delta", "zeta", "approach_speed"},
-    "navigation": {"eta", "zeta_q", "delta_q", "circulation"},
+    "navigation": {"eta", "zeta_q", "delta_q", "circulation", "target_relative", "margin_growth"},
     "governor": {"dt_max"},
 }
 
@@ -59,6 +59,7 @@ FLOAT_KEYS = [
     ("navigation", "delta_q", "nonneg"),
     ("navigation", "circulation", "nonneg"),
     ("governor", "dt_max", "pos"),
+    ("navigation", "margin_growth", "nonneg"),
 ]
 KAPPAS = [(t, k) for t, k, _ in FLOAT_KEYS if k == "kappa"]
 DELTAS = [(t, k) for t, k, r in FLOAT_KEYS if r == "nonneg" and "delta" in k]
@@ -98,7 +99,8 @@ def test_defaults_panda():
     assert (c.humans.delta, c.humans.zeta) == (0.05, 0.3)
     assert c.humans.approach_speed == 0.0
     n = c.navigation
-    assert (n.eta, n.zeta_q, n.delta_q, n.circulation) == (0.05, 0.3, 0.05, 0.5)
+    assert (n.eta, n.zeta_q, n.delta_q, n.circulation) == (1e-3, 0.3, 0.05, 0.5)
+    assert n.target_relative is True and n.margin_growth == 1.0
     c.check_robot(7)
 
 
@@ -143,7 +145,7 @@ def test_gains_are_copied_from_input():
     kp = np.array(PANDA_KP, dtype=float)
     c = Config(gains={"kp": kp, "kd": PANDA_KD})
     kp[0] = 1.0
-    assert c.gains.kp[0] == 120.0
+    assert c.gains.kp[0] == PANDA_KP[0]
 
 
 def test_integers_become_floats():

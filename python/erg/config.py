@@ -18,7 +18,8 @@ optional (missing ones keep their default)::
     [obstacles]       # kappa, delta (m), zeta (m)
     [self_collision]  # kappa, delta (m), zeta (m)
     [humans]          # kappa, delta (m), zeta (m), approach_speed (m/s)
-    [navigation]      # eta (rad), zeta_q (rad), delta_q (rad), circulation
+    [navigation]      # eta (rad), zeta_q (rad), delta_q (rad), circulation,
+                      # target_relative, margin_growth
     [governor]        # dt_max (s)
 
 Attribute names follow the tables: ``config.gains.kp``,
@@ -130,6 +131,14 @@ def _nonnegative(table: str, key: str, value: Any) -> float:
     if not x >= 0.0:
         raise ValueError(f"[{table}] {key} must be >= 0, got {_show(value)}")
     return x
+
+
+def _bool(table: str, key: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(
+            f"[{table}] {key} must be true or false, got {_show(value)} ({type(value).__name__})"
+        )
+    return bool(value)
 
 
 def _positive_int(table: str, key: str, value: Any) -> int:
@@ -300,19 +309,25 @@ class _Table:
             )
 
 
-# Defaults of the gains: the usual joint-impedance stiffness for the Panda
-# (Franka example controllers / literature): stiff proximal joints, soft wrist.
-_PANDA_KP = (120.0, 120.0, 120.0, 100.0, 50.0, 45.0, 15.0)  # N·m/rad
-# Damping about critical, kd_i ≈ 2 √(kp_i M_ii) with M_ii the ready pose's joint
-# inertias (0.53, 1.55, 0.98, 0.96, 0.043, 0.054, 0.0067 kg·m²); joint 7 is
-# already over-damped at 1 and cannot take more. Why not lighter: the DSM predicts
-# with the controller's model, so an unmodelled payload leaves a static error
-# whose predicted transient must have died out by the end of the horizon for the
-# terminal condition (E_N ≤ E_max ≈ 0.1 J) to let the reference move; with the
-# literature's ζ ≈ 0.3 a 1 kg payload keeps E_N above E_max at rest and the arm
-# stalls. Why not heavier: symplectic Euler at 1 ms needs dt·λ(M⁻¹K_D) < 2 on
-# every mode; these give at most 1.4 over random configurations.
-_PANDA_KD = (20.0, 30.0, 20.0, 20.0, 3.0, 3.0, 1.0)  # N·m·s/rad
+# Defaults of the gains, from benches/tune_defaults.py (speed against safety under the
+# scenario plant's mismatch). Damping is bounded by the 1 ms loop: with joint 2 near 0 the
+# axes of joints 1 and 3 line up and their counter-rotation moves almost no mass, so
+# dt·λ_max(M⁻¹K_D) is large there (1.46 with K_D,1 = K_D,3 = 20). A damper whose velocity
+# is measured one tick late (the scenario plant's delay; v ← v − a·v_prev, a = dt·λ) is
+# stable only for a < 1: at 20 that mode blew up to 3× the joint-speed limit. Joints 1
+# and 3 are damped at 10 (a = 0.76 over random configurations with joint 2 near 0);
+# joints 2 and 4 do not enter that mode and are damped about critically at mid-range
+# inertias (M_22 ≈ 1.5, M_44 ≈ 1 kg·m²); the wrist as before (joint 7 is over-damped at
+# 1 and cannot take more). Stiffness: with K_D bounded, the swing a joint is left with
+# when q_v stops (the lag K_D/K_P · q̇ and the other joints' coupling torques over K_P)
+# shrinks as 1/K_P while its decay rate K_D/2M stays, so the proximal joints are stiff:
+# the time-to-target fell from 2.3 to 1.9× the time-optimal bound (median) against the
+# previous (120, 120, 120, 100) / (20, 30, 20, 20). Stiffer joints also shrink the static
+# offset of an undeclared payload (K_P⁻¹ J_pᵀ m g) and its energy, which the terminal
+# condition sees (E_N ≤ E_max ≈ 0.1 J); symplectic Euler at 1 ms stays well inside its
+# stability bound (dt·λ(M⁻¹K_D) < 2 without delay; ω·dt ≤ 0.2 for the stiffness).
+_PANDA_KP = (400.0, 300.0, 300.0, 250.0, 50.0, 45.0, 15.0)  # N·m/rad
+_PANDA_KD = (10.0, 40.0, 10.0, 30.0, 3.0, 3.0, 1.0)  # N·m·s/rad
 
 
 @dataclass(eq=False)
@@ -326,8 +341,8 @@ class GainsConfig(_Table):
     _table: ClassVar[str] = "gains"
     _checks: ClassVar[dict[str, Any]] = {"kp": _gain_array, "kd": _gain_array}
 
-    # See _PANDA_KP / _PANDA_KD: literature stiffness, gentle enough for torque
-    # limits of 87/12 N·m, with about critical damping.
+    # See _PANDA_KP / _PANDA_KD: stiff proximal joints, damping bounded by the 1 ms
+    # loop's delay on joints 1 and 3.
     kp: np.ndarray = field(default_factory=lambda: np.array(_PANDA_KP))
     kd: np.ndarray = field(default_factory=lambda: np.array(_PANDA_KD))
 
@@ -423,10 +438,10 @@ class TerminalConfig(_Table):
     # The automatic threshold on the Panda is small: 0.33 J at the ready pose in free
     # space (bounded by the self pairs, (d − δ)² / (2 L_s)), 0.07 J in the benchmark
     # scene (bounded by the obstacles), far less where shapes are a few cm apart.
-    # 50 rad/(J·s) gives Δ ≈ 1 rad/s
-    # with 0.02 J of headroom and still ~0.3 rad/s in those folded postures; with
+    # 150 rad/(J·s) gives Δ ≈ 3 rad/s
+    # with 0.02 J of headroom and still ~1 rad/s in those folded postures; with
     # 1 rad/(J·s) the reference would crawl at a few centiradians per second.
-    kappa: float = 50.0
+    kappa: float = 150.0
     # "auto": the threshold adapts to q_v and to the scene instead of a fixed
     # guess that is either too small (stalls) or too large (not invariant).
     energy_max: Union[float, str] = "auto"
@@ -442,9 +457,14 @@ class TorqueConfig(_Table):
     _table: ClassVar[str] = "torque"
     _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "delta": _nonnegative}
 
-    # The binding limits are the Panda wrist's 12 N·m; a 5 N·m margin is a
-    # comfortable part of that, and 0.2·5 = 1 rad/s.
-    kappa: float = 0.2
+    # The binding limits are the Panda wrist's 12 N·m: Δ = 3 rad/s with a 5 N·m
+    # margin. All the κ are 3× what puts κ·margin at 1 rad/s with a comfortable
+    # margin: at 1× the arm used at most ~40 % of any limit and took 2.3–2.9× the
+    # time-optimal bound; 3× takes ~1.9× and stays within every limit under the
+    # scenario plant's full mismatch; 4× gains little more (benches/tune_defaults.py).
+    # Discrete-time bound: one step changes the torque by at most
+    # K_P·dt·κ·margin (0.24·margin at K_P = 400): below the margin itself.
+    kappa: float = 0.6
     # 1 N·m: above the torque sensing noise and model error of a Panda, small
     # against the 12 N·m wrist limit.
     delta: float = 1.0
@@ -460,9 +480,9 @@ class JointPositionConfig(_Table):
     _table: ClassVar[str] = "joint_position"
     _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "delta": _nonnegative}
 
-    # Panda ranges are ~3.5–5.9 rad; 0.5 rad from the nearest limit is
-    # comfortable, and 2·0.5 = 1 rad/s.
-    kappa: float = 2.0
+    # Panda ranges are ~3.5–5.9 rad: Δ = 3 rad/s at 0.5 rad from the nearest
+    # limit (3× the 1 rad/s rule, see [torque]).
+    kappa: float = 6.0
     # 0.05 rad ≈ 3°: keeps clear of the hardware end stops / the libfranka
     # safety reflexes close to the limits.
     delta: float = 0.05
@@ -479,9 +499,10 @@ class JointSpeedConfig(_Table):
     _table: ClassVar[str] = "joint_speed"
     _checks: ClassVar[dict[str, Any]] = {"kappa": _positive, "delta": _nonnegative}
 
-    # Limits are 2.175–2.61 rad/s; a 1 rad/s margin is comfortable, and
-    # 1·1 = 1 rad/s.
-    kappa: float = 1.0
+    # Limits are 2.175–2.61 rad/s: Δ = 3 rad/s with a 1 rad/s margin, so q_v's
+    # fastest joint can approach the limit (Δ is that joint's speed, see
+    # erg.navigation's σ); at rest Δ ≤ 3·2.075 ≈ 6 rad/s, 6 mrad per 1 ms tick.
+    kappa: float = 3.0
     # 0.1 rad/s ≈ 5% of the limit: room for velocity estimation noise.
     delta: float = 0.1
 
@@ -506,9 +527,12 @@ class EESpeedConfig(_Table):
         "delta_angular": _nonnegative,
     }
 
-    # A 0.5 m/s (or 0.5 rad/s) margin is comfortable against 1.7 m/s /
-    # 2.5 rad/s, and 2·0.5 = 1 rad/s.
-    kappa: float = 2.0
+    # Δ = 1.5 rad/s with a 0.5 m/s (or 0.5 rad/s) margin against 1.7 m/s /
+    # 2.5 rad/s: half the other classes' 3×. The angular limit is what limits random
+    # joint moves most, and at 6 (3×) an undeclared 1 kg payload took the hand to
+    # 1.003× its angular limit (tests/test_governor.py): the prediction's error on the
+    # hand's speed is larger than delta_angular there.
+    kappa: float = 3.0
     # Franka's documented Cartesian limits.
     v_max: float = 1.7
     omega_max: float = 2.5
@@ -552,8 +576,9 @@ class ObstaclesConfig(_DistanceClass):
 
     _table: ClassVar[str] = "obstacles"
 
-    # 0.1 m of clearance is comfortable for an arm link, and 10·0.1 = 1 rad/s.
-    kappa: float = 10.0
+    # Δ = 3 rad/s with 0.1 m of clearance. Discrete-time bound: one step
+    # changes a distance by at most ~1.5 m/rad · dt·κ·margin = 0.05·margin.
+    kappa: float = 30.0
     # 1 cm: covers the modelling error of the URDF collision primitives.
     delta: float = 0.01
     # 15 cm: about a link's diameter, so the repulsion starts early enough to
@@ -571,8 +596,8 @@ class SelfCollisionConfig(_DistanceClass):
     _table: ClassVar[str] = "self_collision"
 
     # Self distances are small by construction (links pass a few cm apart in
-    # normal postures): a 5 cm margin is comfortable, and 20·0.05 = 1 rad/s.
-    kappa: float = 20.0
+    # normal postures): Δ = 3 rad/s with a 5 cm margin.
+    kappa: float = 60.0
     # 5 mm: the URDF collision capsules are already conservative.
     delta: float = 0.005
     # 5 cm: act only when two links are actually closing on each other, so
@@ -614,6 +639,11 @@ class NavigationConfig(_Table):
     delta_q: static safety margin of the joint ranges, rad, >= 0 (keep it
         >= joint_position.delta so that q_v settles where the DSM admits it).
     circulation: gain of the vortex term near obstacles, >= 0; 0 disables it.
+    target_relative: take the influence margins of the joint sides and of the robot–obstacle
+        and self pairs from the target's own clearance (never more than the class's ζ, the
+        people's never), so that an admissible target inside ζ is reached exactly.
+    margin_growth: β >= 0, how fast a reduced pair margin grows back to the class's ζ
+        away from the target: ``ζ_j = min(ζ_c, d_j(q_r) + β ‖∇d_j‖ max(‖q_r − q_v‖ − η, 0))``.
     """
 
     _table: ClassVar[str] = "navigation"
@@ -622,11 +652,15 @@ class NavigationConfig(_Table):
         "zeta_q": _positive,
         "delta_q": _nonnegative,
         "circulation": _nonnegative,
+        "target_relative": _bool,
+        "margin_growth": _nonnegative,
     }
 
-    # 0.05 rad ≈ 3°: below it the attraction is proportional, so q_v lands on
-    # q_r without chattering; above it ρ_att has unit norm.
-    eta: float = 0.05
+    # 1 mrad: ρ_att has unit norm until q_v is within a step or two of q_r, where the
+    # governor lands it exactly. A larger η only slows the last approach: q_v then
+    # creeps in exponentially at the rate σ·Δ/η, which near obstacles (Δ of a few
+    # 0.01 rad/s) takes seconds (benches/tune_defaults.py).
+    eta: float = 1e-3
     # 0.3 rad ≈ 17°: repulsion from a joint limit starts a few degrees before
     # reaching it, small against the 3.5–5.9 rad ranges.
     zeta_q: float = 0.3
@@ -636,6 +670,12 @@ class NavigationConfig(_Table):
     # 0.5: half the strength of a saturated repulsion — enough to slide off a
     # saddle behind an obstacle, small enough not to dominate the attraction.
     circulation: float = 0.5
+    # On: with the class margins an admissible target within ζ of a constraint is not an
+    # equilibrium, and q_v stops short of it by about η × the repulsion.
+    target_relative: bool = True
+    # 1: a pair's margin is reduced only where its distance could, to first order, still
+    # fall to the target's on the straight way there; elsewhere the class margin holds.
+    margin_growth: float = 1.0
 
     def _check(self) -> None:
         self._zeta_above_delta("zeta_q", "delta_q")
