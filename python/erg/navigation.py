@@ -38,7 +38,7 @@ is reduced only where its distance could, to first order, still become the targe
 way there (``β ‖∇d_j‖ ‖q_r − q_v‖`` is that first-order change for β = 1); far from the target
 the class margins apply as before. Within η of the target, where the attraction weakens
 in proportion, the margins stay the target's: an active pair is then one whose distance is
-below the target's, and its repulsion points (to first order) towards the target too.  ``docs/method.md`` ("Exact arrival") has the argument.
+below the target's, and its repulsion points (to first order) towards the target too.  docs/method.md §5.5 ("Exact arrival") has the argument.
 
 Why a circulation term.  Attraction and repulsion alone balance on a saddle when the target
 lies straight behind an obstacle: the attraction points into it, the repulsion straight back.
