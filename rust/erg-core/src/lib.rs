@@ -16,6 +16,7 @@ pub mod dsm;
 pub mod error;
 pub mod geometry;
 pub mod model;
+pub mod plan;
 pub mod spatial;
 
 pub use error::{ErgError, Result};

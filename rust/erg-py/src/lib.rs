@@ -7,6 +7,7 @@ mod arrays;
 mod collision;
 mod dsm;
 mod error;
+mod plan;
 mod robot;
 mod scene;
 
@@ -17,6 +18,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<robot::Robot>()?;
     m.add_class::<scene::Scene>()?;
     m.add_class::<dsm::Dsm>()?;
+    m.add_class::<plan::Planner>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
