@@ -16,7 +16,7 @@ def stub_members():
 
 def test_stubs_match_the_module():
     classes = dict(stub_members())
-    assert set(classes) == {"Robot", "Scene", "Dsm"}
+    assert set(classes) == {"Robot", "Scene", "Dsm", "Planner"}
     for name, members in classes.items():
         cls = getattr(_core, name)
         for m in members:

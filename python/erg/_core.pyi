@@ -150,3 +150,24 @@ class Dsm:
     @property
     def lever(self) -> _Array:
         """(nq,) lever arms r_j bounding robot-point speeds, m/rad."""
+
+class Planner:
+    """Joint-space paths with clearance (``erg.planner.PathPlanner`` wraps it)."""
+
+    def __init__(self, robot: Robot, scene: Scene | None = None) -> None: ...
+    def plan(
+        self,
+        q_start: _ArrayLike,
+        q_goal: _ArrayLike,
+        *,
+        delta: tuple[float, float, float] = (0.01, 0.05, 0.005),
+        delta_q: float = 0.05,
+        clearance: float = 0.03,
+        step: float = 0.5,
+        time_budget: float = 1.0,
+        max_samples: int = 20000,
+        shortcut_attempts: int = 200,
+        seed: int = 0,
+    ) -> dict[str, Any]:
+        """RRT-Connect and shortcutting on a copy of the scene; releases the GIL. Keys:
+        status, path (k, nq), clearance (k,), samples, nodes, checks, time."""

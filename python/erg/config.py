@@ -19,6 +19,8 @@ optional (missing ones keep their default)::
     [self_collision]  # kappa, delta (m), zeta (m)
     [humans]          # kappa, delta (m), zeta (m), approach_speed (m/s)
     [navigation]      # eta (rad), zeta_q (rad), delta_q (rad), circulation
+    [planner]         # enabled, clearance (m), time_budget (s), step (rad), stall_window (s),
+                      # stall_motion (rad), stall_distance (rad), switch_radius (rad)
 
 Attribute names follow the tables: ``config.gains.kp``,
 ``config.prediction.horizon``, ``config.torque.kappa``.
@@ -79,6 +81,7 @@ __all__ = [
     "SelfCollisionConfig",
     "HumansConfig",
     "NavigationConfig",
+    "PlannerConfig",
 ]
 
 PREDICTION_MODES = ("exact", "fast")
@@ -140,6 +143,12 @@ def _positive_int(table: str, key: str, value: Any) -> int:
     if n < 1:
         raise ValueError(f"[{table}] {key} must be >= 1, got {_show(value)}")
     return n
+
+
+def _bool(table: str, key: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"[{table}] {key} must be true or false, got {_show(value)} ({type(value).__name__})")
+    return bool(value)
 
 
 def _mode(table: str, key: str, value: Any) -> str:
@@ -639,6 +648,52 @@ class NavigationConfig(_Table):
         self._zeta_above_delta("zeta_q", "delta_q")
 
 
+@dataclass
+class PlannerConfig(_Table):
+    """``[planner]``: the joint-space planner the governor falls back on where the
+    navigation field cannot make progress (see :mod:`erg.planner`).
+
+    enabled: plan at all; false gives the field alone.
+    clearance: m, > 0: what every waypoint and path edge keeps beyond the static
+        margins δ (the edges leaving the start and reaching the goal keep at least
+        half the endpoint's own clearance).
+    time_budget: s, > 0: wall time of one plan (it runs in a background thread).
+    step: rad, > 0: the longest edge the search grows at once.
+    stall_window: s, > 0: q_v counts as stalled when it moved less than
+        ``stall_motion`` (rad, > 0) over this long while still more than
+        ``stall_distance`` (rad, > 0) from its target.
+    switch_radius: rad, > 0: the governor aims at the next waypoint once q_v is this
+        close to the current one.
+    """
+
+    _table: ClassVar[str] = "planner"
+    _checks: ClassVar[dict[str, Any]] = {
+        "enabled": _bool,
+        "clearance": _positive,
+        "time_budget": _positive,
+        "step": _positive,
+        "stall_window": _positive,
+        "stall_motion": _positive,
+        "stall_distance": _positive,
+        "switch_radius": _positive,
+    }
+
+    enabled: bool = True
+    # 3 cm beyond δ: room for the field's repulsion to leave the path's line a little
+    # without the path hugging obstacles; narrow passages of the benchmark scene still fit.
+    clearance: float = 0.03
+    # 1 s: most plans in the benchmark scene take a few to a few hundred ms.
+    time_budget: float = 1.0
+    # 0.5 rad: the usual RRT range for an arm (a tenth of the joint ranges).
+    step: float = 0.5
+    # 0.2 s still, 1 mrad of motion, 0.01 rad from the target: a stall, not landing.
+    stall_window: float = 0.2
+    stall_motion: float = 1e-3
+    stall_distance: float = 0.01
+    # 0.1 rad: aim at the next waypoint before slowing down at this one.
+    switch_radius: float = 0.1
+
+
 _TABLES: dict[str, type[_Table]] = {
     "gains": GainsConfig,
     "prediction": PredictionConfig,
@@ -651,6 +706,7 @@ _TABLES: dict[str, type[_Table]] = {
     "self_collision": SelfCollisionConfig,
     "humans": HumansConfig,
     "navigation": NavigationConfig,
+    "planner": PlannerConfig,
 }
 
 
@@ -683,6 +739,7 @@ class Config:
     self_collision: SelfCollisionConfig = _table_field("self_collision")
     humans: HumansConfig = _table_field("humans")
     navigation: NavigationConfig = _table_field("navigation")
+    planner: PlannerConfig = _table_field("planner")
 
     TABLES: ClassVar[tuple[str, ...]] = tuple(_TABLES)
 

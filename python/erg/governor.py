@@ -28,6 +28,7 @@ from ._checks import joint_vector
 from .config import Config
 from .dsm import DynamicSafetyMargin
 from .navigation import NavigationField
+from .planner import Detour
 
 __all__ = ["Governor"]
 
@@ -55,6 +56,8 @@ class Governor:
             ``ik`` (the :class:`erg.ik.IKResult`). Built when first read after a step
             (the real-time path only keeps what it is made of).
         last_ik: the last :class:`erg.ik.IKResult`, or None.
+        detour: the :class:`erg.planner.Detour` that plans around what the field cannot
+            escape (``[planner]``; its ``state`` says whether a path is being followed).
     """
 
     def __init__(self, robot: Any, scene: Any = None, config: Config | None = None):
@@ -63,6 +66,7 @@ class Governor:
         self.scene = scene
         self.dsm = DynamicSafetyMargin(robot, scene, self.config)  # checks the gains fit
         self.field = NavigationField(robot, scene, self.config)
+        self.detour = Detour(robot, scene, self.config)
         self.nq = robot.nq
         self._kp = np.array(self.config.gains.kp)
         self._kd = np.array(self.config.gains.kd)
@@ -135,6 +139,7 @@ class Governor:
         self._q_v, self._q_r = q, q.copy()
         self._ready = True
         self._info, self._last = {}, None
+        self.detour.reset()
 
     def set_target(self, q_r) -> None:
         """Set the joint-space target. It need not be admissible: ``q_v`` then settles at
@@ -145,6 +150,7 @@ class Governor:
         """
         self._require_reset()
         self._q_r = self._vector(q_r, "q_r")
+        self.detour.set_target(self._q_v, self._q_r)
 
     def set_target_pose(self, pose, **ik_options) -> ik.IKResult:
         """Set the target from an end-effector pose by kinematic inversion (DESIGN.md §5),
@@ -170,6 +176,7 @@ class Governor:
         if not result.reached:
             result = ik.solve_ik(self.robot, pose, self._q_v, margin=nav.delta_q, **ik_options)
         self._q_r = result.q.copy()
+        self.detour.set_target(self._q_v, self._q_r)
         self.last_ik = result
         self.info["ik"] = result
         if not result.reached:
@@ -207,7 +214,8 @@ class Governor:
         dq = self._vector(dq, "dq")
         if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
-        q_v, q_r = self._q_v, self._q_r
+        # q_r here is what the field aims at: the target, or a waypoint of a detour.
+        q_v, q_r = self._q_v, self.detour.aim(self._q_v, self._q_r, dt)
 
         nf = self.field.evaluate(q_v, q_r)
         delta = self.dsm.evaluate(q, dq, q_v)
@@ -224,7 +232,7 @@ class Governor:
 
         # The info dict is built from these when read (q_v and q_r are never changed in
         # place, only replaced).
-        self._last = (nf, delta, self.dsm.info, q_v, q_r, self.last_ik, time.perf_counter() - start)
+        self._last = (nf, delta, self.dsm.info, q_v, self._q_r, self.last_ik, time.perf_counter() - start)
         self._info = None
         return q_v.copy()
 

@@ -23,7 +23,8 @@ pub struct PlannerSettings {
     pub max_samples: usize,
     /// Shortcut attempts on the found path.
     pub shortcut_attempts: usize,
-    /// Seed of the random samples.
+    /// Seed of the random samples: it fixes the path, unless the time budget cuts the
+    /// search or the shortcutting short.
     pub seed: u64,
 }
 
