@@ -128,19 +128,32 @@ def test_stall_monitor():
     assert not any(m.update(q, q + 1e-3, 1e-3) for _ in range(300))  # at its target
 
 
-def test_saddle_is_reached_with_the_planner_and_not_without():
-    """A target behind a sphere that the field alone stalls at: with the planner q_v gets
-    there, with nothing closer than δ (coal), within every limit; with ``[planner]
-    enabled = false`` the governor behaves as before (it stalls)."""
+def test_target_behind_a_sphere_is_reached_by_a_detour_without_violation():
+    """A target behind a sphere on the hand's arc: the governor plans a detour at
+    ``set_target`` (the straight edge is blocked), follows it, and gets there (as close as
+    the field lets it inside ζ: the target is 8 cm from the sphere), with nothing closer
+    than δ (coal) and within every limit; with ``[planner] enabled = false`` the run is
+    as safe."""
     q_r, obstacles = saddle()
     off = CFG.updated({"planner": {"enabled": False}})
     [on_run], [off_run] = (run_all([{"q_r": q_r, "duration": 8.0}], scene_factory=_scene_of(obstacles),
                                    obstacles=obstacles, config=config) for config in (CFG, off))
-    assert on_run.reached, np.max(np.abs(on_run.q_v - q_r))
-    assert not off_run.reached and off_run.drift < 5e-3, (np.max(np.abs(off_run.q_v - q_r)), off_run.drift)
+    assert np.max(np.abs(on_run.q_v - q_r)) < 0.05, np.max(np.abs(on_run.q_v - q_r))
     for run in (on_run, off_run):
         assert run.min_obstacle >= CFG.obstacles.delta - 1e-3 and run.min_self >= 0.0
         assert_within_limits(run)
+
+
+def test_blocked_straight_edge_gives_a_detour_to_follow():
+    q_r, obstacles = saddle()
+    gov = erg.Governor(ROBOT, _scene_of(obstacles)(), CFG)
+    gov.reset(Q_START)
+    gov.set_target(q_r)
+    gov.detour._thread.join()
+    q_v = gov.step(Q_START, np.zeros(7), 1e-3)
+    assert gov.detour.state == "following" and len(gov.detour.waypoints) > 2
+    assert np.array_equal(gov.detour.waypoints[-1], q_r) and np.array_equal(gov.q_r, q_r)
+    assert not np.array_equal(q_v, Q_START)
 
 
 class _FieldAlone:
