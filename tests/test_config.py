@@ -25,6 +25,8 @@ ALL_KEYS = {
     "self_collision": {"kappa", "delta", "zeta"},
     "humans": {"kappa", "delta", "zeta", "approach_speed"},
     "navigation": {"eta", "zeta_q", "delta_q", "circulation"},
+    "planner": {"enabled", "clearance", "time_budget", "step", "stall_window", "stall_motion",
+                "stall_distance", "switch_radius"},
 }
 
 # every scalar float key with its lower-bound rule: "pos" (> 0) or "nonneg" (>= 0)
