@@ -26,6 +26,8 @@ ALL_KEYS = {
     "humans": {"kappa", "delta", "zeta", "approach_speed"},
     "navigation": {"eta", "zeta_q", "delta_q", "circulation", "target_relative", "margin_growth"},
     "governor": {"dt_max"},
+    "planner": {"enabled", "clearance", "time_budget", "step", "stall_window", "stall_motion",
+                "stall_distance", "switch_radius"},
 }
 
 # every scalar float key with its lower-bound rule: "pos" (> 0) or "nonneg" (>= 0)

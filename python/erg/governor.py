@@ -32,6 +32,7 @@ from ._checks import joint_vector
 from .config import Config
 from .dsm import DynamicSafetyMargin
 from .navigation import NavigationField
+from .planner import Detour
 
 __all__ = ["Governor"]
 
@@ -78,6 +79,8 @@ class Governor:
             joint's PD+g command at the last :meth:`torque` (0 where it was in range, so
             ``.any()`` says whether it clipped; a copy).
         last_ik: the last :class:`erg.ik.IKResult`, or None.
+        detour: the :class:`erg.planner.Detour` that plans around what the field cannot
+            escape (``[planner]``; its ``state`` says whether a path is being followed).
     """
 
     def __init__(self, robot: Any, scene: Any = None, config: Config | None = None):
@@ -87,6 +90,7 @@ class Governor:
         self.scene = scene
         self.dsm = DynamicSafetyMargin(robot, scene, self.config)  # checks the gains fit
         self.field = NavigationField(robot, scene, self.config)
+        self.detour = Detour(robot, scene, self.config)
         self.nq = robot.nq
         self._kp = np.array(self.config.gains.kp)
         self._kd = np.array(self.config.gains.kd)
@@ -209,6 +213,7 @@ class Governor:
         self._ready = True
         self._info, self._last = {}, None
         self._new_target()
+        self.detour.reset()
 
     def _new_target(self) -> None:
         """Take the field's margins at the new q_r (outside the real-time step) and restart
@@ -226,6 +231,7 @@ class Governor:
         self._require_reset()
         self._q_r = self._vector(q_r, "q_r")
         self._new_target()
+        self.detour.set_target(self._q_v, self._q_r)
 
     def set_target_pose(self, pose, **ik_options) -> ik.IKResult:
         """Set the target from an end-effector pose by kinematic inversion (docs/method.md §11),
@@ -252,6 +258,7 @@ class Governor:
             result = ik.solve_ik(self.robot, pose, self._q_v, margin=nav.delta_q, **ik_options)
         self._q_r = result.q.copy()
         self._new_target()
+        self.detour.set_target(self._q_v, self._q_r)
         self.last_ik = result
         self.info["ik"] = result
         if not result.reached:
@@ -324,7 +331,8 @@ class Governor:
         dt_max = self.config.governor.dt_max
         dt_clamped = dt > dt_max
         dt_used = dt_max if dt_clamped else float(dt)
-        q_v, q_r = self._q_v, self._q_r
+        # q_r here is what the field aims at: the target, or a waypoint of a detour.
+        q_v, q_r = self._q_v, self.detour.aim(self._q_v, self._q_r, dt_used)
 
         try:
             nf = self.field.evaluate(q_v, q_r)
@@ -356,7 +364,7 @@ class Governor:
 
         # The info dict is built from these when read (q_v and q_r are never changed in
         # place, only replaced).
-        self._last = (nf, delta, self.dsm.info, q_v, q_r, self.last_ik, dt_used, dt_clamped,
+        self._last = (nf, delta, self.dsm.info, q_v, self._q_r, self.last_ik, dt_used, dt_clamped,
                       time.perf_counter() - start, self.field.target_admissible, self._still)
         self._info = None
         return q_v.copy()
