@@ -21,6 +21,9 @@ from erg import benchmark
 from erg.scenes import benchmark_scene
 from reference_dsm import ReferenceDSM, obstacle_to_coal
 
+# The pair class code of self-collision pairs (robot.distances()["kind"]).
+SELF = erg._core.PAIR_CLASSES.index("self_collision")
+
 N_CONFIGS = 500
 ATOL = 1e-6
 
@@ -123,7 +126,7 @@ def test_obstacle_and_self_distances_against_coal(robot, ref, shape_map):
         for k in range(len(d["distance"])):
             sa = shape_map[d["shape"][k]]
             got = d["distance"][k]
-            if d["kind"][k] == 0:
+            if d["kind"][k] != SELF:
                 ob, cshape, ctf = obstacles[d["other"][k]]
                 assert sa.link not in ob["exempt"]
                 union = coal_or_none(ref.shape_obstacle_distance, sa, tfs,
@@ -175,7 +178,7 @@ def test_boxes_and_capsules_against_coal(robot, ref, shape_map):
     for q in random_qs(robot, 200, 2):
         tfs = ref.piece_transforms(q)
         d = robot.distances(q, scene)
-        for k in np.flatnonzero(d["kind"] == 0):
+        for k in np.flatnonzero(d["kind"] != SELF):
             cap = capsule_coal(shape_map[d["shape"][k]], tfs, ref)
             ideal = ref.signed_distance(*cap, *coal_obs[d["other"][k]])
             if ideal > 0.0:
@@ -198,7 +201,7 @@ def test_capsule_versus_half_space_is_analytic(robot):
             M = robot.frame_placement(q, s["frame"])
             a, b = (M[:3, :3] @ s[p] + M[:3, 3] for p in ("p0", "p1"))
             expected = d_unit - max(n_unit @ a, n_unit @ b) - s["radius"]
-            k = np.flatnonzero((d["kind"] == 0) & (d["shape"] == s_index) & (d["other"] == wall))
+            k = np.flatnonzero((d["kind"] != SELF) & (d["shape"] == s_index) & (d["other"] == wall))
             assert d["distance"][k[0]] == pytest.approx(expected, abs=1e-12)
             assert np.allclose(d["normal"][k[0]], -n_unit)
             assert n_unit @ d["point_other"][k[0]] == pytest.approx(d_unit, abs=1e-12)
@@ -227,8 +230,8 @@ def test_fast_minima_agree(robot):
     scene, _ = benchmark_scene()
     for q in random_qs(robot, 50, 5):
         d = robot.distances(q, scene)
-        obstacle = d["distance"][d["kind"] == 0].min()
-        self_ = d["distance"][d["kind"] == 1].min()
+        obstacle = d["distance"][d["kind"] != SELF].min()
+        self_ = d["distance"][d["kind"] == SELF].min()
         assert robot.min_distance(q, scene) == obstacle
         assert robot.min_self_distance(q) == self_
 
@@ -239,7 +242,7 @@ def test_exemptions_are_honoured(robot):
     scene = erg.Scene()
     floor = scene.add_wall((0, 0, -1), 0.0, exempt=["panda_link0", "panda_link1"])
     d = robot.distances(benchmark.Q_START, scene)
-    links = {d["link"][k] for k in np.flatnonzero((d["kind"] == 0) & (d["other"] == floor))}
+    links = {d["link"][k] for k in np.flatnonzero((d["kind"] != SELF) & (d["other"] == floor))}
     assert links == set(robot.shape_links) - {"panda_link0", "panda_link1"}
     # without the exemptions, panda_link1's lower end sphere (r = 0.09, centred on the floor
     # for every q) penetrates it by 0.09 m
@@ -258,18 +261,18 @@ def test_update_moves_in_place(robot):
     q = np.array(benchmark.Q_START)
     sphere = ids[5]
     before = robot.distances(q, scene)
-    rows = (before["kind"] == 0) & (before["other"] == sphere)
+    rows = (before["kind"] != SELF) & (before["other"] == sphere)
     scene.update(sphere, center=(0.40, 0.30, 0.75), radius=0.1)
     after = robot.distances(q, scene)
     assert scene.ids == ids and len(scene) == len(ids)
     fresh = erg.Scene()
     fresh.add_sphere((0.40, 0.30, 0.75), 0.1)
     expect = robot.distances(q, fresh)
-    assert np.array_equal(after["distance"][rows], expect["distance"][expect["kind"] == 0])
+    assert np.array_equal(after["distance"][rows], expect["distance"][expect["kind"] != SELF])
     assert np.array_equal(after["distance"][~rows], before["distance"][~rows])
     assert next(o for o in scene.obstacles() if o["id"] == sphere)["radius"] == 0.1
     # moving a wall outwards by 0.1 m adds 0.1 m to each of its pairs
-    w = (before["kind"] == 0) & (before["other"] == ids[0])
+    w = (before["kind"] != SELF) & (before["other"] == ids[0])
     scene.update(ids[0], offset=0.7)
     assert np.allclose(robot.distances(q, scene)["distance"][w], before["distance"][w] + 0.1,
                        atol=1e-12)
@@ -279,7 +282,7 @@ def test_update_moves_in_place(robot):
     assert scene.ids == ids[:1] + ids[2:]
     assert ids[1] not in scene and ids[2] in scene
     d = robot.distances(q, scene)
-    assert set(d["other"][d["kind"] == 0]) == set(ids[:1] + ids[2:])
+    assert set(d["other"][d["kind"] != SELF]) == set(ids[:1] + ids[2:])
     assert scene.add_sphere((0, 0, 2), 0.1) == ids[-1] + 1
 
 

@@ -15,6 +15,9 @@ from erg import benchmark, scenarios, scenes
 from erg.human import DEFAULT_RADII, KEYPOINTS, LEG_KEYPOINTS, REST_SPEED, Human, parse_humans
 from erg.sim import simulate
 
+# The pair class code of self-collision pairs (robot.distances()["kind"]).
+SELF = erg._core.PAIR_CLASSES.index("self_collision")
+
 Q = np.array(benchmark.Q_START)
 
 
@@ -90,7 +93,7 @@ def _robot_capsules(robot, q):
 
 def _pair_distances(robot, q, scene, obstacle):
     d = robot.distances(q, scene)
-    rows = (d["kind"] == 0) & (d["other"] == obstacle)
+    rows = (d["kind"] != SELF) & (d["other"] == obstacle)
     return dict(zip(d["shape"][rows].tolist(), d["distance"][rows]))
 
 

@@ -11,6 +11,9 @@ import erg
 from erg import benchmark, scenes
 from erg.navigation import NavigationField, attraction, circulation, distance_repulsion, joint_range_repulsion
 
+# The pair class code of self-collision pairs (robot.distances()["kind"]).
+SELF = erg._core.PAIR_CLASSES.index("self_collision")
+
 ROBOT = erg.panda()
 CFG = erg.Config()
 Q_START = np.array(benchmark.Q_START)
@@ -55,7 +58,7 @@ def test_repulsion_matches_a_loop_over_pairs():
         pairs = ROBOT.distances(q_v, scene)
         expected = np.zeros(7)
         for kind, other, d, g in zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"]):
-            table = CFG.self_collision if kind == 1 else getattr(CFG, groups[other])
+            table = CFG.self_collision if kind == SELF else getattr(CFG, groups[other])
             if d < table.zeta and np.linalg.norm(g) > 0:
                 expected += (table.zeta - d) / (table.zeta - table.delta) * g / np.linalg.norm(g)
         np.testing.assert_allclose(value.repulsion, expected, atol=1e-12)
@@ -78,7 +81,7 @@ def _field_by_definition(q_v, q_r, scene, groups, cfg):
     pairs = ROBOT.distances(q_v, scene)
     rep, amplitudes, normals = np.zeros(7), [], []
     for kind, other, d, g in zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"]):
-        table = cfg.self_collision if kind == 1 else getattr(cfg, groups[other])
+        table = cfg.self_collision if kind == SELF else getattr(cfg, groups[other])
         if d < table.zeta:
             amplitudes.append((table.zeta - d) / (table.zeta - table.delta))
             n = g / np.linalg.norm(g) if np.linalg.norm(g) > 1e-12 else np.zeros(7)
@@ -144,7 +147,8 @@ def test_near_pairs_are_the_distances_within_their_class_margin():
     for s in (scene, None):
         for q in [Q_START, *random_configs(100, 9)]:
             pairs = ROBOT.distances(q, s)
-            cls = np.array([2 if k == 1 else codes[groups[o]] for k, o in zip(pairs["kind"], pairs["other"])], dtype=np.int64)
+            cls = np.array([SELF if k == SELF else codes[groups[o]] for k, o in zip(pairs["kind"], pairs["other"])], dtype=np.int64)
+            np.testing.assert_array_equal(pairs["kind"], cls)  # one set of class codes
             near = pairs["distance"] < zeta[cls]
             got_cls, got_d, got_g, got_min = ROBOT.near_pairs(q, s, zeta)
             np.testing.assert_array_equal(got_cls, cls[near])
@@ -186,9 +190,7 @@ def test_one_distance_call_per_evaluation():
 def _active_gradients(q_v, scene):
     """Gradients of the pairs within their influence margin (humans: the largest ζ)."""
     pairs = ROBOT.distances(q_v, scene)
-    zeta = np.where(pairs["kind"] == 1, CFG.self_collision.zeta, CFG.obstacles.zeta)
-    humans = [o["id"] for o in scene.obstacles() if o["group"] == "humans"]
-    zeta = np.where((pairs["kind"] == 0) & np.isin(pairs["other"], humans), CFG.humans.zeta, zeta)
+    zeta = np.array([getattr(CFG, name).zeta for name in erg._core.PAIR_CLASSES])[pairs["kind"]]
     return pairs["gradient"][pairs["distance"] < zeta]
 
 

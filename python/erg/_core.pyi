@@ -1,8 +1,16 @@
 """Type stubs of ``erg._core``, the PyO3 bindings over the Rust core (``rust/erg-py``).
 
-Arrays are float64 numpy arrays (anything array-like is accepted and converted);
-units are SI, angles in radians, world frame z up. Bad input raises ``ValueError``
-(``FileNotFoundError`` for missing files).
+Arrays are float64 numpy arrays. Anything array-like is accepted and copied in before
+the call computes (views, read-only, misaligned and byte-swapped buffers included; the
+caller's memory is never read once the GIL is released); results are new arrays. Units
+are SI, angles in radians, world frame z up. Bad input raises ``ValueError``
+(``TypeError`` for an argument of the wrong type, ``FileNotFoundError`` for missing
+files).
+
+Threads: Robot, Scene and Dsm may be used from several threads at once; no call is
+refused for being busy. A Robot gives each concurrent call a workspace of its own; a
+Scene applies each call atomically under a lock held well under a microsecond; every
+computation reads a copy of the scene taken when it starts.
 """
 
 from __future__ import annotations
@@ -20,8 +28,16 @@ _Path = str | os.PathLike[str]
 
 __version__: str
 
+PAIR_CLASSES: tuple[str, str, str]
+"""The pair classes' names indexed by their codes: ``("obstacles", "humans",
+"self_collision")`` (``Robot.distances()["kind"]``, the ``cls`` of ``near_pairs``)."""
+
+def _allocation_count() -> int:
+    """Heap allocations made by the Rust side so far, all threads (for tests)."""
+
 class Robot:
-    """A robot arm: fixed kinematic and inertial model plus its workspace."""
+    """A robot arm: fixed kinematic and inertial model, its geometry, and a pool of
+    workspaces (one per concurrent call)."""
 
     @staticmethod
     def from_urdf(
@@ -78,15 +94,15 @@ class Robot:
     def with_payload(self, mass: float, com: _ArrayLike, inertia: _ArrayLike | None = None) -> Robot:
         """A new Robot with a rigid payload on the end-effector link."""
     def distances(self, q: _ArrayLike, scene: Scene | None = None) -> dict[str, Any]:
-        """Every robot–obstacle and self pair: ``kind``, ``shape``, ``link``, ``other``,
-        ``distance`` (P,), ``point_robot``, ``point_other``, ``normal`` (P, 3),
-        ``gradient`` (P, nq)."""
+        """Every robot–obstacle and self pair: ``kind`` (the class code, an index in
+        ``PAIR_CLASSES``), ``shape``, ``link``, ``other``, ``distance`` (P,),
+        ``point_robot``, ``point_other``, ``normal`` (P, 3), ``gradient`` (P, nq)."""
     def near_pairs(
         self, q: _ArrayLike, scene: Scene | None, zeta: _ArrayLike
     ) -> tuple[npt.NDArray[np.int64], _Array, _Array, float]:
         """The pairs closer than their class's influence margin ``zeta`` (3,: obstacles,
         humans, self), for the navigation field: ``(cls, distance, gradient,
-        min_distance)``, class codes (m,) (0 obstacles, 1 humans, 2 self), signed
+        min_distance)``, class codes (m,) (``PAIR_CLASSES``: 0 obstacles, 1 humans, 2 self), signed
         distances (m,), gradients (m, nq), and the smallest distance over all pairs."""
     def min_distance(self, q: _ArrayLike, scene: Scene) -> float: ...
     def min_self_distance(self, q: _ArrayLike) -> float: ...
@@ -100,9 +116,15 @@ class Robot:
     def self_pairs(self) -> list[tuple[int, int]]: ...
 
 class Scene:
-    """Obstacles in the world frame with stable integer ids."""
+    """Obstacles in the world frame with stable integer ids; every method may be called
+    from any thread, each call applied atomically."""
 
     def __init__(self) -> None: ...
+    def copy(self) -> Scene:
+        """An independent copy (same ids)."""
+    def copy_from(self, source: Scene) -> None:
+        """Makes this scene a copy of ``source`` in place (no allocation unless obstacles
+        were added or removed since the last copy)."""
     def add_wall(self, normal: _ArrayLike, offset: float, *, speed: float = 0.0, exempt: Sequence[str] | None = None) -> int:
         """A half-space; forbidden side ``normal·p > offset``."""
     def add_sphere(self, center: _ArrayLike, radius: float, *, speed: float = 0.0, exempt: Sequence[str] | None = None) -> int: ...
@@ -137,14 +159,15 @@ class Scene:
     def ids(self) -> list[int]: ...
     def obstacles(self) -> list[dict[str, Any]]: ...
     def __len__(self) -> int: ...
-    def __contains__(self, id: int) -> bool: ...
+    def __contains__(self, id: object) -> bool: ...
 
 class Dsm:
     """The dynamic safety margin (``erg.DynamicSafetyMargin`` wraps it)."""
 
     def __init__(self, robot: Robot, scene: Scene | None, settings: Mapping[str, Any]) -> None: ...
     def evaluate(self, q: _ArrayLike, dq: _ArrayLike, q_v: _ArrayLike, record: bool = False) -> dict[str, Any]:
-        """Δ and its details; releases the GIL."""
+        """Δ and its details; releases the GIL. Reads a copy of the scene taken when it
+        starts; concurrent evaluations of one Dsm run one after the other."""
     def trajectory(self) -> tuple[_Array, _Array, _Array, _Array]:
         """The last recorded prediction: t (N+1,), q, dq, tau (N+1, nq)."""
     @property

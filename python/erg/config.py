@@ -110,7 +110,10 @@ def _real(table: str, key: str, value: Any) -> float:
             f"[{table}] {key} must be a number, got {_show(value)} "
             f"({type(value).__name__})"
         )
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an int beyond the float range
+        x = math.inf
     if not math.isfinite(x):
         raise ValueError(f"[{table}] {key} must be finite, got {_show(value)}")
     return x

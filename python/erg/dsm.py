@@ -24,8 +24,9 @@ class DynamicSafetyMargin:
     Args:
         robot: the controller's model (its collision shapes included).
         scene: obstacles (``erg.Scene``); ``None`` for free space (self-collisions are
-            still checked). The scene is read at every evaluation, so moving its
-            obstacles needs no call here.
+            still checked). The scene is copied at the start of every evaluation, so
+            moving its obstacles (from any thread) needs no call here; a change made
+            during an evaluation is seen by the next one.
         config: gains and margins; a copy is kept, so later changes to it have no effect.
 
     Attributes:
@@ -37,6 +38,9 @@ class DynamicSafetyMargin:
     """
 
     def __init__(self, robot: _core.Robot, scene: Any = None, config: Config | None = None):
+        for value, name, kind in ((robot, "robot", _core.Robot), (scene, "scene", _core.Scene), (config, "config", Config)):
+            if not (isinstance(value, kind) or (value is None and name != "robot")):
+                raise TypeError(f"{name} must be an erg.{kind.__name__}, got {type(value).__name__}")
         self.config = (config if config is not None else Config()).copy()
         self.config.check_robot(robot)
         self.robot = robot

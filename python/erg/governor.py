@@ -11,6 +11,14 @@ A typical 1 kHz loop::
         q, dq = measure()
         gov.step(q, dq, 1e-3)
         send(gov.torque(q, dq))
+
+Threads: one thread steps a governor; any other thread may change its scene meanwhile
+(``scene.update``, ``update_human``, ``add_*``, ``remove``), at any rate. Scene calls
+are never refused, and a step never waits for one for longer than the copy of a single
+change (well under a microsecond): each step first copies the scene (into memory kept
+from the last step), and its navigation field and its DSM both read that copy. A step
+thus sees every scene change that returned before it started and none that started
+after; a change made during a step is seen by the next one.
 """
 
 from __future__ import annotations
@@ -23,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from . import ik
+from . import _core, ik
 from ._checks import joint_vector
 from .config import Config
 from .dsm import DynamicSafetyMargin
@@ -39,7 +47,8 @@ class Governor:
 
     Args:
         robot: the controller's model, an ``erg.Robot``.
-        scene: an ``erg.Scene`` (read at every step, so obstacles may move), or None for
+        scene: an ``erg.Scene`` (copied at the start of every step, so obstacles may
+            move, also from another thread: see the module's "Threads"), or None for
             free space.
         config: an ``erg.Config`` (default: Panda defaults); a copy is kept.
 
@@ -58,11 +67,16 @@ class Governor:
     """
 
     def __init__(self, robot: Any, scene: Any = None, config: Config | None = None):
+        if config is not None and not isinstance(config, Config):
+            raise TypeError(f"config must be an erg.Config, got {type(config).__name__}")
         self.config = (config if config is not None else Config()).copy()
         self.robot = robot
         self.scene = scene
-        self.dsm = DynamicSafetyMargin(robot, scene, self.config)  # checks the gains fit
-        self.field = NavigationField(robot, scene, self.config)
+        # The scene as this step sees it: copied from `scene` at the start of every step,
+        # read by both the field and the DSM (one consistent scene per step).
+        self._scene_now = scene.copy() if isinstance(scene, _core.Scene) else scene
+        self.dsm = DynamicSafetyMargin(robot, self._scene_now, self.config)  # checks the gains fit
+        self.field = NavigationField(robot, self._scene_now, self.config)
         self.nq = robot.nq
         self._kp = np.array(self.config.gains.kp)
         self._kd = np.array(self.config.gains.kd)
@@ -181,9 +195,10 @@ class Governor:
     def step(self, q, dq, dt: float) -> np.ndarray:
         """One ERG update — THE real-time call, once per control tick.
 
-        Evaluates the navigation field ρ at ``q_v`` (one Rust call: ``robot.near_pairs``)
-        and the dynamic safety margin Δ from the measured state (one Rust call, the GIL
-        released), then ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
+        Copies the scene, then evaluates the navigation field ρ at ``q_v`` (one Rust
+        call: ``robot.near_pairs``) and the dynamic safety margin Δ from the measured
+        state (one Rust call, the GIL released), both on that copy, then
+        ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
         capped so that ``q_v`` never passes ``q_r``: where it would, it lands on it.
         Nothing else runs but small numpy temporaries; :attr:`info` is built when read.
 
@@ -209,6 +224,8 @@ class Governor:
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
         q_v, q_r = self._q_v, self._q_r
 
+        if self._scene_now is not self.scene:
+            self._scene_now.copy_from(self.scene)
         nf = self.field.evaluate(q_v, q_r)
         delta = self.dsm.evaluate(q, dq, q_v)
 

@@ -51,7 +51,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from . import benchmark
-from ._core import Scene
+from ._core import PAIR_CLASSES, Scene
 from .dsm import DynamicSafetyMargin
 
 if TYPE_CHECKING:
@@ -75,6 +75,9 @@ __all__ = [
 ]
 
 #: Upper-body key points, in array order.
+# The pair class code of robot–person pairs (``robot.distances()["kind"]``).
+_HUMANS = PAIR_CLASSES.index("humans")
+
 KEYPOINTS = (
     "head", "neck", "pelvis",
     "r_shoulder", "r_elbow", "r_wrist", "r_hand",
@@ -215,12 +218,8 @@ def benchmark_keypoints() -> dict[str, np.ndarray]:
 def min_human_distance(robot, q, scene) -> float:
     """The smallest signed distance (m) between the robot at ``q`` and any person of
     ``scene`` (``inf`` without people)."""
-    people = scene.human_ids
-    if not people:
-        return math.inf
-    limbs = np.concatenate([scene.human_shapes(h) for h in people])
     d = robot.distances(q, scene)
-    mine = (d["kind"] == 0) & np.isin(d["other"], limbs)
+    mine = d["kind"] == _HUMANS
     return float(d["distance"][mine].min()) if mine.any() else math.inf
 
 

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from ._core import PAIR_CLASSES
 from .config import Config
 
 __all__ = [
@@ -62,8 +63,9 @@ _FULL_RANK_CERTIFICATE = 1e-10
 # equilibrium on an obstacle's surface).
 _TANGENT_FLOOR = 0.1
 
-# The pair classes, in the order of their codes in ``robot.near_pairs`` (0, 1, 2).
-CLASS_NAMES = ("obstacles", "humans", "self_collision")
+# The pair classes, in the order of their codes in ``robot.near_pairs`` (0, 1, 2): the
+# core's definition.
+CLASS_NAMES = PAIR_CLASSES
 
 
 def attraction(q_v: np.ndarray, q_r: np.ndarray, eta: float) -> np.ndarray:

@@ -1,9 +1,10 @@
 //! `erg._core.Dsm`: the dynamic safety margin over a robot and a scene.
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
-use erg_core::dsm::{ClassGains, Dsm as CoreDsm, DsmReport, DsmSettings, EnergyMax, Mode, CLASSES};
-use erg_core::geometry::{PairKind, RobotGeometry};
+use erg_core::dsm::{ClassGains, Dsm as CoreDsm, DsmReport, DsmSettings, EnergyMax, Mode, Trajectory, CLASSES};
+use erg_core::geometry::{Pair, PairKind, RobotGeometry, Scene as CoreScene};
 use erg_core::Model;
 use numpy::{PyArray1, PyArray2};
 use pyo3::intern;
@@ -11,8 +12,9 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyAny, PyDict, PyString};
 
-use crate::arrays::{to_array1, to_array2, vector};
+use crate::arrays::{read_vector, to_array1, to_array2, vector};
 use crate::error::{invalid, Result};
+use crate::pool::{lock, Pool};
 use crate::robot::Robot;
 use crate::scene::Scene;
 
@@ -32,10 +34,14 @@ fn gains(settings: &Bound<'_, PyDict>, table: &str, kappa: (&str, &str), delta: 
 
 /// The core settings from `Config.to_dict()`.
 fn core_settings(s: &Bound<'_, PyDict>, nq: usize) -> Result<DsmSettings> {
-    let per_joint = |key: &str| -> Result<Vec<f64>> { Ok(vector(&item(s, "gains", key)?, key, nq)?.as_slice().to_vec()) };
+    let per_joint = |key: &str| vector(&item(s, "gains", key)?, key, nq);
     let mode = match item(s, "prediction", "mode")?.extract::<String>()?.as_str() {
         "exact" => Mode::Exact,
-        "fast" => Mode::Fast { stride: item(s, "prediction", "distance_stride")?.extract::<usize>()? },
+        "fast" => Mode::Fast {
+            stride: item(s, "prediction", "distance_stride")?
+                .extract::<usize>()
+                .map_err(|_| invalid("[prediction] distance_stride must be an integer >= 1"))?,
+        },
         other => return Err(invalid(format!("[prediction] mode must be 'exact' or 'fast', got '{other}'"))),
     };
     let e = item(s, "terminal", "energy_max")?;
@@ -67,14 +73,35 @@ fn core_settings(s: &Bound<'_, PyDict>, nq: usize) -> Result<DsmSettings> {
 }
 
 /// The dynamic safety margin of a robot in a scene (`erg.DynamicSafetyMargin` wraps it).
-#[pyclass(module = "erg._core", name = "Dsm")]
+///
+/// Threads: an evaluation copies the caller's arrays (GIL held), then, GIL released,
+/// copies the scene (taking the scene's lock for the copy only) and predicts on the
+/// copy: a scene change made during the evaluation is seen by the next one. Two
+/// evaluations of one Dsm run one after the other (the second waits, GIL released).
+#[pyclass(module = "erg._core", name = "Dsm", frozen)]
 pub struct Dsm {
     model: Arc<Model>,
-    geometry: Option<RobotGeometry>,
+    geometry: Option<Arc<RobotGeometry>>,
     scene: Option<Py<Scene>>,
+    lever: Vec<f64>,
+    /// Locked only by an evaluating thread with the GIL released, never while Python
+    /// code runs: a thread waiting for it cannot be holding what the holder needs.
+    state: Mutex<State>,
+    /// Copies of the caller's q, dq, q_v (3 nq entries), one per concurrent call.
+    inputs: Pool<Vec<f64>>,
+}
+
+/// What an evaluation writes: the core's buffers and the copy of the scene.
+struct State {
     dsm: CoreDsm,
-    /// Copies of the inputs, so the GIL can be released while the core reads them.
-    state: Vec<f64>,
+    snapshot: CoreScene,
+}
+
+/// What the report dict is made of, copied out of the state.
+struct Outcome {
+    report: DsmReport,
+    /// The pair that limits Δ, if a distance class does.
+    pair: Option<Pair>,
 }
 
 #[pymethods]
@@ -85,20 +112,22 @@ impl Dsm {
         let model = robot.model.clone();
         // Without obstacles, a robot whose collisions are meshes still gets a margin
         // (without self-collision); with obstacles, the geometry must be there.
-        let geometry = match RobotGeometry::new(&model, robot.srdf.as_deref()) {
-            Ok(g) => Some(g),
+        let geometry = match robot.geometry() {
+            Ok(g) => Some(g.clone()),
             Err(_) if scene.is_none() => None,
-            Err(e) => return Err(e.into()),
+            Err(e) => return Err(e),
         };
-        let dsm = CoreDsm::new(&model, geometry.as_ref(), core_settings(settings, model.nq())?)?;
-        Ok(Dsm { state: vec![0.0; 3 * model.nq()], model, geometry, scene, dsm })
+        let dsm = CoreDsm::new(&model, geometry.as_deref(), core_settings(settings, model.nq())?)?;
+        let lever = dsm.lever().to_vec();
+        let state = Mutex::new(State { dsm, snapshot: CoreScene::new() });
+        Ok(Dsm { model, geometry, scene, lever, state, inputs: Pool::default() })
     }
 
     /// Evaluates Δ; returns the details as a dict. `record` keeps the prediction for
     /// `trajectory()`. Releases the GIL.
     #[pyo3(signature = (q, dq, q_v, record=false))]
     fn evaluate<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         dq: &Bound<'py, PyAny>,
@@ -106,16 +135,27 @@ impl Dsm {
         record: bool,
     ) -> Result<Bound<'py, PyDict>> {
         let n = self.model.nq();
-        self.state[..n].copy_from_slice(vector(q, "q", n)?.as_slice());
-        self.state[n..2 * n].copy_from_slice(vector(dq, "dq", n)?.as_slice());
-        self.state[2 * n..].copy_from_slice(vector(q_v, "q_v", n)?.as_slice());
-        let scene = self.scene.as_ref().map(|s| s.borrow(py));
-        let scene_ref = scene.as_deref().map(|s| &s.inner);
-        let (model, geometry, dsm, state) = (&*self.model, self.geometry.as_ref(), &mut self.dsm, &self.state);
-        let start = std::time::Instant::now();
-        let report = py.detach(|| dsm.evaluate(model, geometry, scene_ref, &state[..n], &state[n..2 * n], &state[2 * n..], record))?;
+        let mut input = self.inputs.lease(|| vec![0.0; 3 * n]);
+        for (k, (obj, name)) in [(q, "q"), (dq, "dq"), (q_v, "q_v")].into_iter().enumerate() {
+            read_vector(obj, name, input.get_mut(k * n..(k + 1) * n).ok_or_else(|| invalid("input buffer too small"))?)?;
+        }
+        let (q, rest) = input.split_at(n.min(input.len()));
+        let (dq, q_v) = rest.split_at(n.min(rest.len()));
+        let scene = self.scene.as_ref().map(|s| s.get());
+        let (model, geometry, state) = (&*self.model, self.geometry.as_deref(), &self.state);
+        let start = Instant::now();
+        let outcome = py.detach(|| -> erg_core::Result<Outcome> {
+            let mut state = lock(state);
+            let State { dsm, snapshot } = &mut *state;
+            if let Some(s) = scene {
+                s.copy_into(snapshot);
+            }
+            let report = dsm.evaluate(model, geometry, scene.map(|_| &*snapshot), q, dq, q_v, record)?;
+            let pair = report.limiting_pair().and_then(|k| dsm.distance_workspace()?.pairs().get(k).copied());
+            Ok(Outcome { report, pair })
+        })?;
         let elapsed = start.elapsed().as_secs_f64();
-        self.report_dict(py, &report, elapsed)
+        self.report_dict(py, &outcome, elapsed)
     }
 
     /// The last recorded prediction: `t` (N+1,), `q`, `dq`, `tau` (N+1, nq).
@@ -124,7 +164,8 @@ impl Dsm {
         &self,
         py: Python<'py>,
     ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>) {
-        let tr = self.dsm.trajectory();
+        // Copied out under the lock (taken GIL released, like every lock of the state).
+        let tr: Trajectory = py.detach(|| lock(&self.state).dsm.trajectory().clone());
         let (rows, n) = (tr.t.len(), self.model.nq());
         (to_array1(py, &tr.t), to_array2(py, &tr.q, rows, n), to_array2(py, &tr.dq, rows, n), to_array2(py, &tr.tau, rows, n))
     }
@@ -132,7 +173,7 @@ impl Dsm {
     /// The lever arms `r_j` (m/rad) bounding robot-point speeds: `‖ṗ‖ ≤ Σ r_j |q̇_j|`.
     #[getter]
     fn lever<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        to_array1(py, self.dsm.lever())
+        to_array1(py, &self.lever)
     }
 }
 
@@ -140,21 +181,22 @@ impl Dsm {
 static CLASS_NAMES: PyOnceLock<[Py<PyString>; 9]> = PyOnceLock::new();
 
 impl Dsm {
-    fn report_dict<'py>(&self, py: Python<'py>, r: &DsmReport, elapsed: f64) -> Result<Bound<'py, PyDict>> {
+    fn report_dict<'py>(&self, py: Python<'py>, outcome: &Outcome, elapsed: f64) -> Result<Bound<'py, PyDict>> {
+        let r = &outcome.report;
         let names = CLASS_NAMES.get_or_init(py, || CLASSES.map(|c| PyString::intern(py, c.name()).unbind()));
         let d = PyDict::new(py);
         d.set_item(intern!(py, "delta"), r.delta)?;
         let classes = PyDict::new(py);
         let samples = PyDict::new(py);
-        for c in CLASSES {
-            classes.set_item(names[c.index()].bind(py), r.class_delta[c.index()])?;
-            samples.set_item(names[c.index()].bind(py), r.class_sample[c.index()])?;
+        for ((name, delta), sample) in names.iter().zip(r.class_delta).zip(r.class_sample) {
+            classes.set_item(name.bind(py), delta)?;
+            samples.set_item(name.bind(py), sample)?;
         }
         d.set_item(intern!(py, "classes"), classes)?;
         d.set_item(intern!(py, "samples"), samples)?;
-        d.set_item(intern!(py, "limiting_class"), names[r.limiting.index()].bind(py))?;
+        d.set_item(intern!(py, "limiting_class"), names.get(r.limiting.index()).map(|n| n.bind(py)))?;
         d.set_item(intern!(py, "limiting_sample"), r.limiting_sample())?;
-        d.set_item(intern!(py, "limiting_pair"), self.pair_dict(py, r.limiting_pair())?)?;
+        d.set_item(intern!(py, "limiting_pair"), self.pair_dict(py, outcome.pair)?)?;
         d.set_item(intern!(py, "energy_max"), r.energy_max)?;
         d.set_item(intern!(py, "energy_terminal"), r.energy_terminal)?;
         d.set_item(intern!(py, "horizon_samples"), r.samples)?;
@@ -163,13 +205,12 @@ impl Dsm {
     }
 
     /// A distance pair named for people: robot shape and link, obstacle id or other shape.
-    fn pair_dict<'py>(&self, py: Python<'py>, pair: Option<usize>) -> Result<Option<Bound<'py, PyDict>>> {
-        let (Some(k), Some(g), Some(ws)) = (pair, self.geometry.as_ref(), self.dsm.distance_workspace()) else {
+    fn pair_dict<'py>(&self, py: Python<'py>, pair: Option<Pair>) -> Result<Option<Bound<'py, PyDict>>> {
+        let (Some(p), Some(g)) = (pair, self.geometry.as_ref()) else {
             return Ok(None);
         };
-        let p = ws.pairs()[k];
+        let Some(shape) = g.shapes.get(p.shape) else { return Ok(None) };
         let d = PyDict::new(py);
-        let shape = &g.shapes[p.shape];
         d.set_item("shape", &shape.name)?;
         d.set_item("link", &shape.link)?;
         match p.kind {
@@ -179,8 +220,9 @@ impl Dsm {
             }
             PairKind::SelfCollision { other } => {
                 d.set_item("kind", "self")?;
-                d.set_item("other_shape", &g.shapes[other].name)?;
-                d.set_item("other_link", &g.shapes[other].link)?;
+                let other = g.shapes.get(other);
+                d.set_item("other_shape", other.map(|s| &s.name))?;
+                d.set_item("other_link", other.map(|s| &s.link))?;
             }
         }
         Ok(Some(d))

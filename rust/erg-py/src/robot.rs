@@ -2,37 +2,54 @@
 
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use erg_core::algorithms as alg;
-use erg_core::{Data, Model};
+use erg_core::geometry::RobotGeometry;
+use erg_core::Model;
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::arrays::{matrix, to_array1, to_array2, vector};
-use crate::collision::{NearPairs, RobotCollision, RobotParts};
+use crate::arrays::{array, read_matrix, real, to_array1, to_array2};
+use crate::collision::{shapes, NearPairs, Workspace};
+use crate::error::Result;
+use crate::pool::{Lease, Pool};
 use crate::scene::Scene;
-use crate::error::{invalid, Result};
 
-/// A robot arm: a fixed kinematic and inertial model plus the workspace its
-/// algorithms write into.
-#[pyclass(module = "erg._core", name = "Robot")]
+/// A robot arm: a fixed kinematic and inertial model, its collision geometry, and the
+/// workspaces its algorithms write into.
+///
+/// Threads: a Robot may be used from several threads at once. The model and geometry
+/// are shared read-only; each call takes a workspace of its own from the robot's pool
+/// (a new one only if every other is in use by a concurrent call), so concurrent calls
+/// neither wait for each other nor raise.
+#[pyclass(module = "erg._core", name = "Robot", frozen)]
 pub struct Robot {
     pub(crate) model: Arc<Model>,
-    pub(crate) data: Data,
     pub(crate) srdf: Option<PathBuf>,
-    pub(crate) collision: RobotCollision,
+    geometry: OnceLock<Arc<RobotGeometry>>,
+    workspaces: Pool<Workspace>,
 }
 
 impl Robot {
     pub(crate) fn new(model: Model, srdf: Option<PathBuf>) -> Self {
-        let data = Data::new(&model);
-        Robot { model: Arc::new(model), data, srdf, collision: RobotCollision::default() }
+        Robot { model: Arc::new(model), srdf, geometry: OnceLock::new(), workspaces: Pool::default() }
     }
 
-    fn parts(&mut self) -> RobotParts<'_> {
-        RobotParts { model: &self.model, data: &mut self.data, srdf: self.srdf.as_deref(), collision: &mut self.collision }
+    fn workspace(&self) -> Lease<'_, Workspace> {
+        self.workspaces.lease(|| Workspace::new(&self.model))
+    }
+
+    /// The collision geometry, built on first use (an error, e.g. mesh collisions, is
+    /// not kept: the next call tries again and fails the same way).
+    pub(crate) fn geometry(&self) -> Result<&Arc<RobotGeometry>> {
+        if let Some(g) = self.geometry.get() {
+            return Ok(g);
+        }
+        let g = Arc::new(RobotGeometry::new(&self.model, self.srdf.as_deref())?);
+        // Two threads may build it at once: the first one stored is kept.
+        Ok(self.geometry.get_or_init(|| g))
     }
 
     fn frame(&self, frame: Option<&str>) -> Result<usize> {
@@ -52,14 +69,18 @@ impl Robot {
     /// Builds a robot from a URDF file.
     #[staticmethod]
     #[pyo3(signature = (path, locked_joints=None, ee_frame=None, srdf=None, package_dirs=None))]
-    fn from_urdf(
+    fn from_urdf<'py>(
         path: PathBuf,
-        locked_joints: Option<HashMap<String, f64>>,
+        locked_joints: Option<HashMap<String, Bound<'py, PyAny>>>,
         ee_frame: Option<&str>,
         srdf: Option<PathBuf>,
         package_dirs: Option<Vec<PathBuf>>,
     ) -> Result<Self> {
-        let mut locked: Vec<(String, f64)> = locked_joints.unwrap_or_default().into_iter().collect();
+        let mut locked = Vec::new();
+        for (name, value) in locked_joints.unwrap_or_default() {
+            let value = real(&value, &format!("locked_joints['{name}']"))?;
+            locked.push((name, value));
+        }
         locked.sort_by(|a, b| a.0.cmp(&b.0));
         let model = Model::from_urdf_file(&path, &locked, ee_frame, &package_dirs.unwrap_or_default())?;
         if let Some(s) = &srdf {
@@ -97,7 +118,7 @@ impl Robot {
     /// The end-effector frame name.
     #[getter]
     fn ee_frame(&self) -> String {
-        self.model.frames[self.model.ee_frame].name.clone()
+        self.model.frames.get(self.model.ee_frame).map_or_else(String::new, |f| f.name.clone())
     }
 
     /// Lower joint limits (rad or m), (nq,).
@@ -143,84 +164,88 @@ impl Robot {
     }
 
     /// Gravity torques g(q), (nq,).
-    fn gravity<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> Result<Bound<'py, PyArray1<f64>>> {
-        let q = vector(q, "q", self.model.nq())?;
-        Ok(to_array1(py, alg::gravity(&self.model, &mut self.data, q.as_slice())?))
+    fn gravity<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> Result<Bound<'py, PyArray1<f64>>> {
+        let mut ws = self.workspace();
+        let (data, [q]) = ws.args(self.model.nq(), [(q, "q")])?;
+        Ok(to_array1(py, alg::gravity(&self.model, data, q)?))
     }
 
     /// Inverse dynamics M(q) q̈ + C(q, q̇) q̇ + g(q), (nq,).
     fn rnea<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         dq: &Bound<'py, PyAny>,
         ddq: &Bound<'py, PyAny>,
     ) -> Result<Bound<'py, PyArray1<f64>>> {
-        let n = self.model.nq();
-        let (q, dq, ddq) = (vector(q, "q", n)?, vector(dq, "dq", n)?, vector(ddq, "ddq", n)?);
-        Ok(to_array1(py, alg::rnea(&self.model, &mut self.data, q.as_slice(), dq.as_slice(), ddq.as_slice())?))
+        let mut ws = self.workspace();
+        let (data, [q, dq, ddq]) = ws.args(self.model.nq(), [(q, "q"), (dq, "dq"), (ddq, "ddq")])?;
+        Ok(to_array1(py, alg::rnea(&self.model, data, q, dq, ddq)?))
     }
 
     /// Nonlinear effects C(q, q̇) q̇ + g(q), (nq,).
     fn nonlinear_effects<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         dq: &Bound<'py, PyAny>,
     ) -> Result<Bound<'py, PyArray1<f64>>> {
-        let n = self.model.nq();
-        let (q, dq) = (vector(q, "q", n)?, vector(dq, "dq", n)?);
-        Ok(to_array1(py, alg::nonlinear_effects(&self.model, &mut self.data, q.as_slice(), dq.as_slice())?))
+        let mut ws = self.workspace();
+        let (data, [q, dq]) = ws.args(self.model.nq(), [(q, "q"), (dq, "dq")])?;
+        Ok(to_array1(py, alg::nonlinear_effects(&self.model, data, q, dq)?))
     }
 
     /// Joint-space mass matrix M(q), (nq, nq), full symmetric.
-    fn mass_matrix<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> Result<Bound<'py, PyArray2<f64>>> {
+    fn mass_matrix<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> Result<Bound<'py, PyArray2<f64>>> {
         let n = self.model.nq();
-        let q = vector(q, "q", n)?;
-        Ok(to_array2(py, alg::mass_matrix(&self.model, &mut self.data, q.as_slice())?, n, n))
+        let mut ws = self.workspace();
+        let (data, [q]) = ws.args(n, [(q, "q")])?;
+        Ok(to_array2(py, alg::mass_matrix(&self.model, data, q)?, n, n))
     }
 
     /// Forward dynamics q̈ = M⁻¹ (τ − C q̇ − g), (nq,).
     fn forward_dynamics<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         dq: &Bound<'py, PyAny>,
         tau: &Bound<'py, PyAny>,
     ) -> Result<Bound<'py, PyArray1<f64>>> {
-        let n = self.model.nq();
-        let (q, dq, tau) = (vector(q, "q", n)?, vector(dq, "dq", n)?, vector(tau, "tau", n)?);
-        Ok(to_array1(py, alg::forward_dynamics(&self.model, &mut self.data, q.as_slice(), dq.as_slice(), tau.as_slice())?))
+        let mut ws = self.workspace();
+        let (data, [q, dq, tau]) = ws.args(self.model.nq(), [(q, "q"), (dq, "dq"), (tau, "tau")])?;
+        Ok(to_array1(py, alg::forward_dynamics(&self.model, data, q, dq, tau)?))
     }
 
     /// World pose (4, 4) of a link frame (default: the end-effector frame).
     #[pyo3(signature = (q, frame=None))]
     fn frame_placement<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         frame: Option<&str>,
     ) -> Result<Bound<'py, PyArray2<f64>>> {
         let f = self.frame(frame)?;
-        let q = vector(q, "q", self.model.nq())?;
-        alg::forward_kinematics(&self.model, &mut self.data, q.as_slice())?;
-        let m = alg::frame_placement(&self.model, &self.data, f)?.to_homogeneous();
+        let mut ws = self.workspace();
+        let (data, [q]) = ws.args(self.model.nq(), [(q, "q")])?;
+        alg::forward_kinematics(&self.model, data, q)?;
+        let m = alg::frame_placement(&self.model, data, f)?.to_homogeneous();
         Ok(to_array2(py, m.transpose().as_slice(), 4, 4))
     }
 
     /// Frame Jacobian (6, nq), world-aligned axes at the frame origin, rows [v; ω].
     #[pyo3(signature = (q, frame=None))]
     fn frame_jacobian<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         frame: Option<&str>,
     ) -> Result<Bound<'py, PyArray2<f64>>> {
         let f = self.frame(frame)?;
         let n = self.model.nq();
-        let q = vector(q, "q", n)?;
-        alg::forward_kinematics(&self.model, &mut self.data, q.as_slice())?;
-        Ok(to_array2(py, alg::frame_jacobian(&self.model, &mut self.data, f)?, 6, n))
+        let mut ws = self.workspace();
+        let (data, [q]) = ws.args(n, [(q, "q")])?;
+        alg::forward_kinematics(&self.model, data, q)?;
+        Ok(to_array2(py, alg::frame_jacobian(&self.model, data, f)?, 6, n))
     }
 
     /// A new Robot carrying a rigid payload on the end-effector link.
@@ -228,12 +253,12 @@ impl Robot {
     /// `com` is in the end-effector frame, `inertia` (3, 3) about the payload's centre
     /// of mass in end-effector axes.
     #[pyo3(signature = (mass, com, inertia=None))]
-    fn with_payload(&self, mass: f64, com: &Bound<'_, PyAny>, inertia: Option<&Bound<'_, PyAny>>) -> Result<Self> {
-        let com = vector(com, "com", 3)?;
-        let com: [f64; 3] = com.as_slice().try_into().map_err(|_| invalid("com must have 3 entries"))?;
+    fn with_payload(&self, mass: &Bound<'_, PyAny>, com: &Bound<'_, PyAny>, inertia: Option<&Bound<'_, PyAny>>) -> Result<Self> {
+        let mass = real(mass, "mass")?;
+        let com = array::<3>(com, "com")?;
         let mut i = [0.0; 9];
         if let Some(obj) = inertia {
-            i.copy_from_slice(matrix(obj, "inertia", 3, 3)?.as_slice());
+            read_matrix(obj, "inertia", 3, &mut i)?;
         }
         Ok(Robot::new(self.model.with_payload(mass, com, i)?, self.srdf.clone()))
     }
@@ -245,67 +270,74 @@ impl Robot {
     // ---- Collision geometry and distances (rust/erg-py/src/collision.rs) ----------
 
     /// Every robot–obstacle pair (walls included) and every self pair at `q`, as a dict
-    /// of arrays over the P pairs: `kind` (0 obstacle, 1 self), `shape` (robot shape
+    /// of arrays over the P pairs: `kind` (the pair class, as in `near_pairs`: an index
+    /// in `PAIR_CLASSES`, 0 obstacles, 1 humans, 2 self), `shape` (robot shape
     /// index), `link` (its link names), `other` (obstacle id, or the other shape's
     /// index), `distance` (P,) signed, `point_robot`, `point_other`, `normal` (P, 3)
     /// (unit, from the other object towards the robot shape) and `gradient` (P, nq).
+    /// The scene is copied when the call starts.
     #[pyo3(signature = (q, scene=None))]
-    fn distances<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, scene: Option<PyRef<'py, Scene>>) -> Result<Bound<'py, PyDict>> {
-        self.parts().distances(py, q, scene.as_deref().map(|s| &s.inner))
+    fn distances<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>, scene: Option<&Scene>) -> Result<Bound<'py, PyDict>> {
+        let g = self.geometry()?;
+        self.workspace().distances(py, &self.model, g, q, scene)
     }
 
     /// The pairs closer than their class's influence margin, for the navigation field:
-    /// `(cls, distance, gradient, min_distance)` with `cls` (m,) the class codes (0
-    /// obstacles, 1 humans, 2 self), `distance` (m,) the signed distances (each below
-    /// `zeta[cls]`), `gradient` (m, nq) their joint-space gradients (as in
-    /// `distances`), and `min_distance` the smallest signed distance over every pair
-    /// (`inf` if none). `zeta` (3,): the influence margins of the three classes, m.
+    /// `(cls, distance, gradient, min_distance)` with `cls` (m,) the class codes
+    /// (indices in `PAIR_CLASSES`: 0 obstacles, 1 humans, 2 self), `distance` (m,) the
+    /// signed distances (each below `zeta[cls]`), `gradient` (m, nq) their joint-space
+    /// gradients (as in `distances`), and `min_distance` the smallest signed distance
+    /// over every pair (`inf` if none). `zeta` (3,): the influence margins of the three
+    /// classes, m. The scene is copied when the call starts.
     #[pyo3(signature = (q, scene, zeta))]
     fn near_pairs<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
-        scene: Option<PyRef<'py, Scene>>,
+        scene: Option<&Scene>,
         zeta: &Bound<'py, PyAny>,
     ) -> Result<NearPairs<'py>> {
-        self.parts().near_pairs(py, q, scene.as_deref().map(|s| &s.inner), zeta)
+        let g = self.geometry()?;
+        self.workspace().near_pairs(py, &self.model, g, q, scene, zeta)
     }
 
     /// The smallest signed distance over the robot–obstacle pairs (walls included);
     /// `inf` for an empty scene.
-    fn min_distance(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, scene: PyRef<'_, Scene>) -> Result<f64> {
-        let m = self.parts().minima(py, q, Some(&scene.inner))?;
+    fn min_distance(&self, py: Python<'_>, q: &Bound<'_, PyAny>, scene: &Scene) -> Result<f64> {
+        let g = self.geometry()?;
+        let m = self.workspace().minima(py, &self.model, g, q, Some(scene))?;
         Ok(m.obstacles.min(m.humans))
     }
 
     /// The smallest signed distance over the self-collision pairs.
-    fn min_self_distance(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>) -> Result<f64> {
-        Ok(self.parts().minima(py, q, None)?.self_collision)
+    fn min_self_distance(&self, py: Python<'_>, q: &Bound<'_, PyAny>) -> Result<f64> {
+        let g = self.geometry()?;
+        Ok(self.workspace().minima(py, &self.model, g, q, None)?.self_collision)
     }
 
     /// Collision shape names, `"{link}/{k}"`.
     #[getter]
-    fn shape_names(&mut self) -> Result<Vec<String>> {
-        Ok(self.parts().geometry()?.shapes.iter().map(|s| s.name.clone()).collect())
+    fn shape_names(&self) -> Result<Vec<String>> {
+        Ok(self.geometry()?.shapes.iter().map(|s| s.name.clone()).collect())
     }
 
     /// The URDF link of each collision shape.
     #[getter]
-    fn shape_links(&mut self) -> Result<Vec<String>> {
-        Ok(self.parts().geometry()?.shapes.iter().map(|s| s.link.clone()).collect())
+    fn shape_links(&self) -> Result<Vec<String>> {
+        Ok(self.geometry()?.shapes.iter().map(|s| s.link.clone()).collect())
     }
 
     /// The collision shapes as dicts: name, link, frame (local coordinates are in that
     /// link's frame), kind, radius, and p0/p1 (sphere, capsule, cylinder) or
     /// pose/half_extents (box).
     #[getter]
-    fn shapes<'py>(&mut self, py: Python<'py>) -> Result<Bound<'py, PyList>> {
-        self.parts().shapes(py)
+    fn shapes<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyList>> {
+        shapes(py, &self.model, self.geometry()?)
     }
 
     /// Self-collision pairs `(a, b)` of shape indices.
     #[getter]
-    fn self_pairs(&mut self) -> Result<Vec<(usize, usize)>> {
-        Ok(self.parts().geometry()?.self_pairs.clone())
+    fn self_pairs(&self) -> Result<Vec<(usize, usize)>> {
+        Ok(self.geometry()?.self_pairs.clone())
     }
 }

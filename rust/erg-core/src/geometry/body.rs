@@ -34,7 +34,7 @@ pub enum Limb {
 
 /// A body of a [`Scene`](super::Scene): its key points' names, its limbs, and the ids of
 /// the obstacles that are its limbs (contiguous in the scene, in limb order).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct Body {
     /// The body's id, from the same counter as obstacle ids (never an obstacle's).
     pub id: ObstacleId,
@@ -44,6 +44,20 @@ pub struct Body {
     pub limbs: Vec<Limb>,
     /// Obstacle id of each limb.
     pub members: Vec<ObstacleId>,
+}
+
+impl Clone for Body {
+    fn clone(&self) -> Self {
+        Body { id: self.id, names: self.names.clone(), limbs: self.limbs.clone(), members: self.members.clone() }
+    }
+
+    /// Reuses `self`'s memory (see [`Scene`](super::Scene)'s `clone_from`).
+    fn clone_from(&mut self, source: &Self) {
+        self.id = source.id;
+        self.names.clone_from(&source.names);
+        self.limbs.clone_from(&source.limbs);
+        self.members.clone_from(&source.members);
+    }
 }
 
 impl Body {

@@ -39,9 +39,13 @@ pub struct Pair {
     pub kind: PairKind,
 }
 
+/// The names of the pair classes, indexed by [`PairKind::class`]: the DSM's and the
+/// configuration's names of the three distance classes.
+pub const PAIR_CLASSES: [&str; 3] = ["obstacles", "humans", "self_collision"];
+
 impl PairKind {
-    /// The pair's margin class as an index in [`PerClass`] order: 0 obstacles, 1 humans,
-    /// 2 self-collision.
+    /// The pair's margin class as an index in [`PerClass`] order, and in
+    /// [`PAIR_CLASSES`]: 0 obstacles, 1 humans, 2 self-collision.
     #[inline]
     pub fn class(&self) -> usize {
         match self {

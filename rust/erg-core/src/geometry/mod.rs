@@ -28,7 +28,7 @@ mod srdf;
 
 pub use body::{Body, Limb};
 pub use contact::{ConvexSolver, PairContact};
-pub use distance::{distances, min_distances, DistanceWorkspace, MinPair, Pair, PairKind, PerClass};
+pub use distance::{distances, min_distances, DistanceWorkspace, MinPair, Pair, PairKind, PerClass, PAIR_CLASSES};
 pub use primitive::{BoundingSphere, Core, HalfSpace, Rounded};
 pub use robot::{RobotGeometry, RobotShape};
 pub use scene::{Group, Obstacle, ObstacleId, ObstaclePatch, ObstacleShape, Scene};

@@ -103,7 +103,7 @@ pub(crate) enum Solid {
 }
 
 /// One obstacle of a [`Scene`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct Obstacle {
     /// Its id, stable for the obstacle's lifetime.
     pub id: ObstacleId,
@@ -118,13 +118,31 @@ pub struct Obstacle {
     pub(crate) solid: Solid,
 }
 
+impl Clone for Obstacle {
+    fn clone(&self) -> Self {
+        let Obstacle { id, shape, speed, exempt, group, solid } = self;
+        Obstacle { id: *id, shape: *shape, speed: *speed, exempt: exempt.clone(), group: *group, solid: *solid }
+    }
+
+    /// Reuses `self`'s memory (see [`Scene::clone_from`]).
+    fn clone_from(&mut self, source: &Self) {
+        let Obstacle { id, shape, speed, exempt, group, solid } = source;
+        (self.id, self.shape, self.speed, self.group, self.solid) = (*id, *shape, *speed, *group, *solid);
+        self.exempt.clone_from(exempt);
+    }
+}
+
 /// A set of obstacles in the world frame.
 ///
 /// Adding and removing obstacles changes the scene's *layout* (and its
 /// [`layout_stamp`](Scene::layout_stamp)), after which distance workspaces re-size
 /// once; [`update`](Scene::update) and [`update_body`](Scene::update_body) change only
 /// numbers, in place.
-#[derive(Debug, Clone)]
+///
+/// `clone_from` makes a copy that reuses the target's memory: copying a scene into the
+/// same target again allocates nothing unless the layout changed (a per-tick snapshot).
+/// The copy keeps the layout stamp, which names the layout, not the scene.
+#[derive(Debug)]
 pub struct Scene {
     obstacles: Vec<Obstacle>,
     bodies: Vec<Body>,
@@ -137,6 +155,20 @@ static NEXT_STAMP: AtomicU64 = AtomicU64::new(1);
 
 fn new_stamp() -> u64 {
     NEXT_STAMP.fetch_add(1, Ordering::Relaxed)
+}
+
+impl Clone for Scene {
+    fn clone(&self) -> Self {
+        Scene { obstacles: self.obstacles.clone(), bodies: self.bodies.clone(), next_id: self.next_id, stamp: self.stamp }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        // Vec::clone_from clones element-wise into the existing elements (Obstacle and
+        // Body reuse their vectors), then appends or truncates.
+        self.obstacles.clone_from(&source.obstacles);
+        self.bodies.clone_from(&source.bodies);
+        (self.next_id, self.stamp) = (source.next_id, source.stamp);
+    }
 }
 
 impl Default for Scene {
