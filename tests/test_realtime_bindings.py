@@ -111,7 +111,7 @@ def robot_calls(q, dq, third):
         ("forward_dynamics", lambda f: ROBOT.forward_dynamics(f(q), f(dq), f(third))),
         ("frame_placement", lambda f: ROBOT.frame_placement(f(q))),
         ("frame_jacobian", lambda f: ROBOT.frame_jacobian(f(q))),
-        ("with_payload", lambda f: ROBOT.with_payload(1.0, f(q[:3]), f(np.diag(np.abs(q[:3]) + 0.01))).gravity(q)),
+        ("with_payload", lambda f: ROBOT.with_payload(1.0, f(q[:3] / 16), f(np.diag([1 / 64, 1 / 32, 1 / 32]))).gravity(q)),
         ("distances", lambda f: ROBOT.distances(f(q), SCENE)["distance"]),
         ("near_pairs", lambda f: ROBOT.near_pairs(f(q), SCENE, f(exact(ZETA)))[1]),
         ("min_distance", lambda f: ROBOT.min_distance(f(q), SCENE)),
@@ -403,7 +403,7 @@ def test_array_like_calling_back_into_erg():
             dsm.evaluate(Q, DQ, Q_V)
             return np.array(self.value, dtype=dtype)
 
-    assert dsm.evaluate(Sneaky(Q), DQ, Q_V)["delta"] == dsm.evaluate(Q, DQ, Q_V)["delta"]
+    assert dsm.evaluate(Sneaky(Q), DQ, Q_V) == dsm.evaluate(Q, DQ, Q_V)
     np.testing.assert_array_equal(ROBOT.distances(Sneaky(Q), scene)["distance"], ROBOT.distances(Q, scene)["distance"])
     scene.update(IDS[5], center=Sneaky([0.4, 0.3, 0.75]))
     scene.update_human(PERSON, Sneaky(KEYPOINTS))

@@ -238,3 +238,10 @@ fn gradients_match_the_point_jacobians_on_the_benchmark_scene() {
         }
     }
 }
+
+#[test]
+fn pair_classes_are_the_dsm_distance_classes() {
+    use erg_core::dsm::Class;
+    let names = [Class::Obstacles, Class::Humans, Class::SelfCollision].map(Class::name);
+    assert_eq!(erg_core::geometry::PAIR_CLASSES, names);
+}

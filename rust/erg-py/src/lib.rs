@@ -14,6 +14,7 @@ mod scene;
 
 use erg_core::geometry::PAIR_CLASSES;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -23,7 +24,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(alloc::allocation_count, m)?)?;
     // The pair classes' names, indexed by their codes (`Robot.distances()["kind"]`,
     // the `cls` of `Robot.near_pairs`).
-    m.add("PAIR_CLASSES", PAIR_CLASSES)?;
+    m.add("PAIR_CLASSES", PyTuple::new(m.py(), PAIR_CLASSES)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
