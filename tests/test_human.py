@@ -13,6 +13,9 @@ import scenario_runs
 from erg import benchmark, scenarios, scenes
 from erg.human import DEFAULT_RADII, KEYPOINTS, LEG_KEYPOINTS, REST_SPEED, Human, parse_humans
 
+# The pair class code of self-collision pairs (robot.distances()["kind"]).
+SELF = erg._core.PAIR_CLASSES.index("self_collision")
+
 Q = np.array(benchmark.Q_START)
 
 
@@ -88,7 +91,7 @@ def _robot_capsules(robot, q):
 
 def _pair_distances(robot, q, scene, obstacle):
     d = robot.distances(q, scene)
-    rows = (d["kind"] == 0) & (d["other"] == obstacle)
+    rows = (d["kind"] != SELF) & (d["other"] == obstacle)
     return dict(zip(d["shape"][rows].tolist(), d["distance"][rows]))
 
 

@@ -11,6 +11,9 @@ import erg
 from erg import benchmark, scenes
 from erg.navigation import NavigationField, attraction, circulation, distance_repulsion, joint_range_repulsion
 
+# The pair class code of self-collision pairs (robot.distances()["kind"]).
+SELF = erg._core.PAIR_CLASSES.index("self_collision")
+
 ROBOT = erg.panda()
 CFG = erg.Config()
 Q_START = np.array(benchmark.Q_START)
@@ -58,7 +61,7 @@ def test_repulsion_matches_a_loop_over_pairs():
             pairs = ROBOT.distances(q_v, scene)
             expected = np.zeros(7)
             for j, (kind, other, d, g) in enumerate(zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"])):
-                table = CFG.self_collision if kind == 1 else getattr(CFG, groups[other])
+                table = CFG.self_collision if kind == SELF else getattr(CFG, groups[other])
                 zeta = _pair_margin(j, kind, other, q_v, Q_START, scene, groups, cfg)
                 if d < zeta and np.linalg.norm(g) > 0:
                     expected += (zeta - d) / (zeta - table.delta) * g / np.linalg.norm(g)
@@ -71,7 +74,7 @@ def test_repulsion_matches_a_loop_over_pairs():
 def _pair_margin(j, kind, other, q_v, q_r, scene, groups, cfg):
     """ζ_j of pair j (in ``robot.distances`` order) at q_v for the target q_r, from the
     navigation module's definition."""
-    group = "self_collision" if kind == 1 else groups[other]
+    group = "self_collision" if kind == SELF else groups[other]
     table = getattr(cfg, group)
     d_r = ROBOT.distances(q_r, scene)["distance"][j]
     if not cfg.navigation.target_relative or group == "humans" or d_r < table.delta:
@@ -111,7 +114,7 @@ def _field_by_definition(q_v, q_r, scene, groups, cfg):
     pairs = ROBOT.distances(q_v, scene)
     rep, amplitudes, normals = np.zeros(7), [], []
     for j, (kind, other, d, g) in enumerate(zip(pairs["kind"], pairs["other"], pairs["distance"], pairs["gradient"])):
-        table = cfg.self_collision if kind == 1 else getattr(cfg, groups[other])
+        table = cfg.self_collision if kind == SELF else getattr(cfg, groups[other])
         zeta = _pair_margin(j, kind, other, q_v, q_r, scene, groups, cfg) if d < table.zeta else table.zeta
         if d < zeta:
             amplitudes.append((zeta - d) / (zeta - table.delta))
@@ -219,7 +222,8 @@ def test_near_pairs_are_the_distances_within_their_class_margin():
     for s in (scene, None):
         for q in [Q_START, *random_configs(100, 9)]:
             pairs = ROBOT.distances(q, s)
-            cls = np.array([2 if k == 1 else codes[groups[o]] for k, o in zip(pairs["kind"], pairs["other"])], dtype=np.int64)
+            cls = np.array([SELF if k == SELF else codes[groups[o]] for k, o in zip(pairs["kind"], pairs["other"])], dtype=np.int64)
+            np.testing.assert_array_equal(pairs["kind"], cls)  # one set of class codes
             near = pairs["distance"] < zeta[cls]
             got_cls, got_d, got_g, got_min = ROBOT.near_pairs(q, s, zeta)
             np.testing.assert_array_equal(got_cls, cls[near])

@@ -62,6 +62,7 @@ from typing import Any
 
 import numpy as np
 
+from ._core import PAIR_CLASSES
 from .config import Config
 
 __all__ = [
@@ -88,9 +89,10 @@ _FULL_RANK_CERTIFICATE = 1e-10
 # equilibrium on an obstacle's surface).
 _TANGENT_FLOOR = 0.1
 
-# The pair classes, in the order of their codes in ``robot.near_pairs`` (0, 1, 2).
-CLASS_NAMES = ("obstacles", "humans", "self_collision")
-_HUMANS = 1
+# The pair classes, in the order of their codes in ``robot.near_pairs`` (0, 1, 2): the
+# core's definition.
+CLASS_NAMES = PAIR_CLASSES
+_HUMANS = PAIR_CLASSES.index("humans")
 # Unbounded influence margins: ``near_pairs`` then returns every pair, in its fixed order.
 _UNBOUNDED = np.full(3, np.inf)
 # Smallest width of a target-relative barrier (m for pairs, rad for joint sides): a target
