@@ -64,7 +64,10 @@ impl Planner {
             shortcut_attempts,
             seed,
         };
-        let scene = self.scene.as_ref().map_or_else(CoreScene::new, |s| s.borrow(py).inner.clone());
+        let mut scene = CoreScene::new();
+        if let Some(s) = &self.scene {
+            s.get().copy_into(&mut scene);
+        }
         let (model, geometry) = (&*self.model, &self.geometry);
         let p = py.detach(|| plan(model, geometry, &scene, &start, &goal, &settings))?;
         let d = PyDict::new(py);
