@@ -184,7 +184,7 @@ fn long_chains_are_refused_or_loaded_quickly() {
 
 #[test]
 fn example_robot_data_arms_load() {
-    let Some(dir) = common::robots_dir() else { return };
+    let dir = common::robots_dir();
     let arms: &[(&str, &[(&str, f64)])] = &[
         ("panda_description/urdf/panda_collision.urdf", &[("panda_finger_joint1", 0.0), ("panda_finger_joint2", 0.0)]),
         ("panda_description/urdf/panda.urdf", &[]),

@@ -11,14 +11,11 @@ use nalgebra::Vector3;
 
 const START: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
 
-fn panda() -> Option<(Model, RobotGeometry)> {
-    let Some(dir) = common::robots_dir() else {
-        eprintln!("example-robot-data not found: skipped");
-        return None;
-    };
+fn panda() -> (Model, RobotGeometry) {
+    let dir = common::robots_dir();
     let model = common::panda();
     let geometry = RobotGeometry::new(&model, Some(&dir.join("panda_description/srdf/panda.srdf"))).unwrap();
-    Some((model, geometry))
+    (model, geometry)
 }
 
 /// The hand's arc under joint 1 passes through a sphere half way to the goal.
@@ -56,7 +53,7 @@ fn exact_clearance(model: &Model, geometry: &RobotGeometry, scene: &Scene, q: &[
 
 #[test]
 fn saddle_path_is_valid_everywhere_and_repeats_with_its_seed() {
-    let Some((model, geometry)) = panda() else { return };
+    let (model, geometry) = panda();
     let (scene, goal) = saddle_scene();
     // A budget that never binds: a seed fixes the path only if time does not cut it short.
     let settings = PlannerSettings { seed: 11, time_budget: 120.0, ..PlannerSettings::default() };
@@ -84,7 +81,7 @@ fn saddle_path_is_valid_everywhere_and_repeats_with_its_seed() {
 
 #[test]
 fn certified_edges_keep_the_requirement_at_every_point() {
-    let Some((model, geometry)) = panda() else { return };
+    let (model, geometry) = panda();
     let (scene, goal) = saddle_scene();
     let delta = PerClass { obstacles: 0.01, humans: 0.05, self_collision: 0.005 };
     let mut v = Validity::new(&model, &geometry, &scene, delta, 0.05, 0.03).unwrap();
@@ -112,7 +109,7 @@ fn certified_edges_keep_the_requirement_at_every_point() {
 
 #[test]
 fn inadmissible_ends_are_reported_and_bad_input_is_an_error() {
-    let Some((model, geometry)) = panda() else { return };
+    let (model, geometry) = panda();
     let (scene, goal) = saddle_scene();
     let s = PlannerSettings::default();
     let mut inside = START;
