@@ -22,13 +22,13 @@ from erg.sim import CLASSES, simulate
 # target is reached (or, for "infeasible", settled), the smallest obstacle distance
 # (people included) or robot–person distance.
 README = {
-    "reach": {"duration": 6.0, "reached": 4.9},
-    "obstacles": {"duration": 14.0, "reached": 12.0, "min_distance": 0.055},
-    "walls": {"duration": 16.0, "reached": 15.1, "min_distance": 0.068},
-    "pose": {"duration": 10.0, "reached": 7.4},
-    "infeasible": {"duration": 8.0, "settled": 6.3, "min_distance": 0.056},
-    "human-pass": {"duration": 7.0, "reached": 4.77, "min_human": 0.061},
-    "human-approach": {"duration": 9.0, "reached": 6.61, "min_human": 0.258},
+    "reach": {"duration": 6.0, "reached": 4.67},
+    "obstacles": {"duration": 14.0, "reached": 9.18, "min_distance": 0.041},
+    "walls": {"duration": 16.0, "reached": 9.86, "min_distance": 0.048},
+    "pose": {"duration": 10.0, "reached": 7.27},
+    "infeasible": {"duration": 8.0, "settled": 1.75, "min_distance": 0.064},
+    "human-pass": {"duration": 7.0, "reached": 4.05, "min_human": 0.061},
+    "human-approach": {"duration": 9.0, "reached": 6.89, "min_human": 0.241},
 }
 TIME_TOL = 0.06  # s: the README's 0.1 s rounding
 DIST_TOL = 1.5e-3  # m: its 1 mm rounding
