@@ -31,7 +31,7 @@ PRISMATIC_URDF = f"""<robot name="slider">
     <collision><origin xyz="0.15 0 0" rpy="0 1.5707963 0"/><geometry><capsule radius="0.04" length="0.2"/></geometry></collision></link>
   <link name="l3">{_INERTIAL.format(com="0 0 0.12", m=1.0, i=0.008, i2=0.009, i3=0.004)}
     <collision><origin xyz="0 0 0.12"/><geometry><cylinder radius="0.03" length="0.2"/></geometry></collision></link>
-  <link name="l4">{_INERTIAL.format(com="0.05 0 0.02", m=0.5, i=0.002, i2=0.003, i3=0.002)}
+  <link name="l4">{_INERTIAL.format(com="0.05 0 0.02", m=0.5, i=0.005, i2=0.006, i3=0.005)}
     <collision><origin xyz="0.05 0 0"/><geometry><box size="0.08 0.04 0.04"/></geometry></collision></link>
   <link name="tool"/>
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.2"/>
