@@ -178,13 +178,16 @@ def _human_scene(limb_speed=0.0, sphere_speed=0.0, near=_NEAR):
 
 @pytest.mark.parametrize("approach_speed, limb_speed, sphere_speed", [(0.0, 0.0, 0.0), (1.6, 0.0, 0.0),
                                                                       (0.8, 0.3, 0.0), (0.0, 0.0, 0.5)])
-@pytest.mark.xfail(reason="regressed when the 2026-12-16 branches were merged (new defaults / target-relative field / per-step scene copy); open in the tracker", strict=False)
 def test_humans_class_and_speed_growth_equal_reference(robot, reference, approach_speed, limb_speed, sphere_speed):
     """The humans class (v_h = approach_speed on top of each limb's own speed=) and the
     obstacles' speed= growth, against the reference; the person is near enough that the
     humans class limits Δ in some cases (0.2 s horizon: the reference is slow)."""
     scene, obstacles = _human_scene(limb_speed, sphere_speed)
+    # Softer gains than the defaults: with the stiff default kp these random states drive
+    # the predicted joint speeds to their limits, and joint_speed would limit every case.
     cfg = config(prediction={"horizon": 0.2, "mode": "exact"},
+                 gains={"kp": [120.0, 120.0, 120.0, 100.0, 50.0, 45.0, 15.0],
+                        "kd": [20.0, 30.0, 20.0, 20.0, 3.0, 3.0, 1.0]},
                  humans={"approach_speed": approach_speed, "kappa": 5.0}, obstacles={"kappa": 5.0})
     dsm = erg.DynamicSafetyMargin(robot, scene, cfg)
     rng = np.random.default_rng(21)
@@ -218,11 +221,12 @@ def test_human_approach_speed_shrinks_margin(robot):
 def _full_speed_case(robot, rng):
     q = np.clip(np.array(benchmark.Q_START) + rng.uniform(-0.5, 0.5, 7), robot.q_min + 0.05, robot.q_max - 0.05)
     dq = rng.uniform(-1.0, 1.0, 7) * robot.dq_max * rng.choice([0.3, 0.6, 0.9])
-    q_v = np.clip(q + rng.uniform(-0.3, 0.3, 7), robot.q_min, robot.q_max)
+    # ±0.1 rad of reference offset: K_P (q_v − q) then stays within ~40 N·m of the
+    # 87 N·m limits with the default kp (400 N·m/rad on joint 1), so Δ is not all torque
+    q_v = np.clip(q + rng.uniform(-0.1, 0.1, 7), robot.q_min, robot.q_max)
     return q, dq, q_v
 
 
-@pytest.mark.xfail(reason="regressed when the 2026-12-16 branches were merged (new defaults / target-relative field / per-step scene copy); open in the tracker", strict=False)
 @pytest.mark.parametrize("stride", [1, 3, 10, 25])
 def test_fast_never_above_exact_at_full_speed(robot, stride):
     """Joint speeds up to 90 % of their limits and several strides: fast Δ ≤ exact Δ and,
