@@ -5,6 +5,7 @@ property tests over any dt and state."""
 
 from __future__ import annotations
 
+import math
 import re
 import time
 import warnings
@@ -36,11 +37,12 @@ def governor(scene=None, config=None, target=Q_FAR, q=Q_START) -> erg.Governor:
 
 
 def move_bound(info: dict) -> float:
-    """The largest |q_v change| a step may make, ∞-norm: dt_used·Δ·(|ρ_att| + |rest|),
-    the attraction's part at most 1 and at most the way to q_r (where q_v lands)."""
+    """The largest |q_v change| a step may make, ∞-norm: dt_used·Δ·(σ|ρ_att| + σ|rest|),
+    the attraction's part at most 1 (σ makes Δ the farthest joint's speed) and at most
+    the way to q_r (where q_v lands)."""
     parts = info["rho_parts"]
     rest = parts["joint_range"] + parts["repulsion"] + parts["circulation"]
-    return info["dt_used"] * info["delta"] * (1.0 + np.abs(rest).max())
+    return info["dt_used"] * info["delta"] * (1.0 + info["rho_scale"] * np.abs(rest).max())
 
 
 # -- long ticks ---------------------------------------------------------------------------
@@ -205,21 +207,29 @@ def test_gains_whose_prediction_diverges_are_refused_naming_the_gain_and_its_bou
         build(ROBOT, None, erg.Config(gains={"kd": np.r_[KD_UNSTABLE[:6], 1.02 * bound]}))
 
 
-@pytest.mark.xfail(reason="regressed when the 2026-12-16 branches were merged (new defaults / target-relative field / per-step scene copy); open in the tracker", strict=False)
 def test_the_refused_gains_do_break_the_prediction():
-    """Not a spurious refusal: the same gains, past the check, fail in the rollout."""
-    cfg = erg.Config(gains={"kd": KD_UNSTABLE})
-    core = erg._core.Dsm(ROBOT, None, cfg.to_dict())
-    with pytest.raises(ValueError, match="not positive definite"):
-        core.evaluate(Q_START, np.full(7, 0.01), Q_START, False)
+    """Not a spurious refusal: the same gains, past the check, blow the rollout up (the
+    core then reports the diverged class, Δ = 0); the defaults from the same state do not."""
+    core = erg._core.Dsm(ROBOT, None, erg.Config(gains={"kd": KD_UNSTABLE}).to_dict())
+    report = core.evaluate(Q_START, np.full(7, 0.01), Q_START, False)
+    assert report["delta"] == 0.0 and report["limiting_class"] == "diverged"
+    assert 0 < report["limiting_sample"] < report["horizon_samples"] - 1
+    assert math.isnan(report["energy_terminal"])
+    stable = erg._core.Dsm(ROBOT, None, erg.Config().to_dict()).evaluate(Q_START, np.full(7, 0.01), Q_START, False)
+    assert stable["classes"]["diverged"] == math.inf and math.isfinite(stable["energy_terminal"])
 
 
-@pytest.mark.xfail(reason="regressed when the 2026-12-16 branches were merged (new defaults / target-relative field / per-step scene copy); open in the tracker", strict=False)
 def test_a_stiffness_too_high_for_dt_names_kp():
     kp = np.array(erg.Config().gains.kp)
     kp[6] = 1e5
-    with pytest.raises(ValueError, match=r"(?s)\[gains\] kp\[6\] = 100000 N·m/rad .*kp\[6\] must be below 7000 N·m/rad"):
+    with pytest.raises(ValueError, match=r"(?s)\[gains\] kp\[6\] = 100000 N·m/rad .*kp\[6\] must be below [0-9]+ N·m/rad") as err:
         erg.Governor(ROBOT, None, erg.Config(gains={"kp": kp}))
+    # the bound it names is kept (rounded down to three significant digits)
+    bound = float(re.search(r"kp\[6\] must be below ([0-9.e+-]+)", str(err.value)).group(1))
+    assert 1e3 < bound < 1e5
+    erg.Governor(ROBOT, None, erg.Config(gains={"kp": np.r_[kp[:6], bound]}))
+    with pytest.raises(ValueError, match=r"kp\[6\]"):
+        erg.Governor(ROBOT, None, erg.Config(gains={"kp": np.r_[kp[:6], 1.5 * bound]}))
     # the same stiffness is stable with a finer prediction step
     erg.Governor(ROBOT, None, erg.Config(gains={"kp": kp}, prediction={"dt": 2e-4}))
 
@@ -321,7 +331,6 @@ speeds = st.lists(st.floats(-3.0, 3.0), min_size=7, max_size=7).map(np.array)
 dts = st.one_of(st.floats(1e-6, 1e6, exclude_min=False), st.sampled_from([DT_MAX, 2.0, 1e6]))
 
 
-@pytest.mark.xfail(reason="regressed when the 2026-12-16 branches were merged (new defaults / target-relative field / per-step scene copy); open in the tracker", strict=False)
 @pytest.mark.filterwarnings("ignore:reset.*Δ stays 0:RuntimeWarning")  # states on a limit
 @SETTINGS
 @given(q_v=configs, q_r=configs, q=configs, dq=speeds, dt=dts)

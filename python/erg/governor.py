@@ -71,7 +71,8 @@ class Governor:
             step's dt clamped to ``config.governor.dt_max``), ``dt_clamped`` (whether it
             was), ``delta`` (Δ, rad/s), ``rho`` (nq,),
             ``rho_parts`` (attraction, joint_range, repulsion, circulation: (nq,) each),
-            ``classes`` (Δ_c per class), ``limiting_class``, ``limiting_sample``,
+            ``rho_scale`` (σ, the factor ρ is the parts' sum times: see
+            :func:`erg.navigation.speed_scale`), ``classes`` (Δ_c per class), ``limiting_class``, ``limiting_sample``,
             ``limiting_pair``, ``active_pairs``, ``min_distance`` (m, at q_v),
             ``at_target`` (q_v == q_r exactly), ``target_admissible`` (q_r at least δ
             from every joint limit, obstacle and self pair when it was set),
@@ -161,6 +162,7 @@ class Governor:
                 "repulsion": nf.repulsion,
                 "circulation": nf.circulation,
             },
+            "rho_scale": nf.scale,
             "classes": dsm_info["classes"],
             "limiting_class": dsm_info["limiting_class"],
             "limiting_sample": dsm_info["limiting_sample"],
