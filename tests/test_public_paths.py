@@ -31,7 +31,6 @@ def robot():
 
 # -- add_human(exempt=…, speed=…) -------------------------------------------------------------
 
-@pytest.mark.xfail(reason="regressed when the 2026-12-16 branches were merged (new defaults / target-relative field / per-step scene copy); open in the tracker", strict=False)
 def test_add_human_exempt_drops_the_links_pairs(robot):
     """exempt: the person's limbs have no pair with the exempt links (and every pair with
     the others); speed: every limb carries it, and the DSM grows them by it."""
@@ -43,8 +42,10 @@ def test_add_human_exempt_drops_the_links_pairs(robot):
     for o in exempted.obstacles():
         assert o["exempt"] == ["panda_hand", "panda_link7"] and o["speed"] == 0.4
     da, db = robot.distances(Q0, plain), robot.distances(Q0, exempted)
-    links_a = {str(robot.shape_links[s]) for s, k, other in zip(da["shape"], da["kind"], da["other"]) if k == 0 and other in limbs_a}
-    links_b = {str(robot.shape_links[s]) for s, k, other in zip(db["shape"], db["kind"], db["other"]) if k == 0 and other in limbs_b}
+    humans = erg._core.PAIR_CLASSES.index("humans")  # a person's limbs are pairs of that class
+    assert set(da["other"][da["kind"] == humans]) == limbs_a  # ("other" of a self pair is a robot shape)
+    links_a = {str(robot.shape_links[s]) for s, k, other in zip(da["shape"], da["kind"], da["other"]) if k == humans and other in limbs_a}
+    links_b = {str(robot.shape_links[s]) for s, k, other in zip(db["shape"], db["kind"], db["other"]) if k == humans and other in limbs_b}
     assert {"panda_hand", "panda_link7"} <= links_a
     assert links_b == links_a - {"panda_hand", "panda_link7"}
     # speed: with v_h = 0, a limb speed of 0.4 m/s lowers the humans class by κ·0.4·t
