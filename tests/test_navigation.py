@@ -441,13 +441,14 @@ def test_step_info_is_the_steps_own(gov):
     assert gov.dsm.info["classes"] != expected_dsm["classes"]
     info = gov.info
     assert info is gov.info
-    assert set(info) == {"ok", "dt_used", "dt_clamped", "delta", "rho", "rho_parts", "classes", "limiting_class",
+    assert set(info) == {"ok", "dt_used", "dt_clamped", "delta", "rho", "rho_parts", "rho_scale", "classes", "limiting_class",
                          "limiting_sample", "limiting_pair", "active_pairs", "min_distance", "at_target",
                          "target_admissible", "stalled", "compute_time", "dsm_time", "dsm_share"}
     assert info["delta"] == delta
     for key in ("classes", "limiting_class", "limiting_sample", "limiting_pair"):
         assert info[key] == expected_dsm[key], key
     np.testing.assert_array_equal(info["rho"], expected_field.rho)
+    assert info["rho_scale"] == expected_field.scale
     for part, value in info["rho_parts"].items():
         np.testing.assert_array_equal(value, getattr(expected_field, part))
     assert info["active_pairs"] == expected_field.active_pairs

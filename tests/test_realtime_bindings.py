@@ -483,7 +483,6 @@ def test_scene_copy_from():
 # ---- no Rust allocation on the real-time path --------------------------------------------
 
 
-@pytest.mark.xfail(reason="regressed when the 2026-12-16 branches were merged (new defaults / target-relative field / per-step scene copy); open in the tracker", strict=False)
 def test_step_and_torque_allocate_nothing_in_rust():
     scene, _ = scenes.benchmark_scene()
     config = erg.Config(prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT})

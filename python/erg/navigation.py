@@ -282,13 +282,14 @@ class NavigationField:
         self._delta = np.array([t.delta for t in tables])
         self._eye = np.eye(robot.nq)
         self._target: np.ndarray | None = None
-        self._ids: list[int] | None = None
+        self._layout: int | None = None
         self.target_admissible = False
 
     # -- the margins at the target ------------------------------------------------------
 
-    def _scene_ids(self) -> list[int] | None:
-        return None if self.scene is None else self.scene.ids
+    def _scene_layout(self) -> int | None:
+        # The layout stamp, not the ids: reading it allocates nothing.
+        return None if self.scene is None else self.scene.layout_stamp
 
     def set_target(self, q_r: np.ndarray) -> None:
         """Take the margins from the target's clearance (one ``near_pairs`` call at q_r).
@@ -317,7 +318,7 @@ class NavigationField:
         self._zeta_high = np.where((high >= dq) & self.relative, np.minimum(zq, np.maximum(high, dq + _EPSILON)), zq)
         self.target_admissible = bool(clear[cls != _HUMANS].all() and (low >= dq).all() and (high >= dq).all())
         self._target = np.array(q_r, dtype=np.float64)
-        self._ids = self._scene_ids()
+        self._layout = self._scene_layout()
 
     # -- the field -----------------------------------------------------------------------
 
@@ -331,7 +332,7 @@ class NavigationField:
         Returns:
             The field and its parts.
         """
-        if self._target is None or (q_r != self._target).any() or self._ids != self._scene_ids():
+        if self._target is None or (q_r != self._target).any() or self._layout != self._scene_layout():
             self.set_target(q_r)
         e = q_r - q_v
         att = attraction(q_v, q_r, self.eta)

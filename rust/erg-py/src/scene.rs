@@ -310,6 +310,14 @@ impl Scene {
         Ok(self.lock().body(id.0)?.members.clone())
     }
 
+    /// A number that changes whenever obstacles or people are added or removed (never
+    /// on an update), unique across scenes and kept by `copy`/`copy_from`: a layout
+    /// check that allocates nothing, unlike `ids`.
+    #[getter]
+    fn layout_stamp(&self) -> u64 {
+        self.lock().layout_stamp()
+    }
+
     /// The obstacle ids, in the order they were added.
     #[getter]
     fn ids(&self) -> Vec<ObstacleId> {
