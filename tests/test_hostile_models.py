@@ -238,13 +238,32 @@ def test_an_accepted_obstacle_never_vanishes(kind, xs, r):
     assert not np.isnan(d) and d < np.inf
 
 
-def test_an_unknown_exempt_link_exempts_nothing_instead_of_failing():
+def test_an_unknown_exempt_link_exempts_nothing_and_is_refused_where_it_is_given():
+    """A typo in exempt= checks the obstacle against every link (distances stay
+    conservative); a scene that was given to the robot refuses it in the add_* call (a
+    perception thread's error, not a failing step); a scene holding one is refused when
+    it meets the robot."""
     typo, plain = erg.Scene(), erg.Scene()
     typo.add_wall([0.0, 0.0, -1.0], 0.0, exempt=["panda_lnk0"])
     plain.add_wall([0.0, 0.0, -1.0], 0.0)
     assert PANDA.min_distance(Q, typo) == PANDA.min_distance(Q, plain)
-    dsm = _core.Dsm(PANDA, typo, erg.Config().to_dict())
-    dsm.evaluate(Q, np.zeros(7), Q, False)  # no error, every tick
+    for meet in (lambda s: _core.Dsm(PANDA, s, erg.Config().to_dict()), lambda s: erg.Governor(PANDA, s), typo.bind):
+        with pytest.raises(ValueError, match="obstacle 0: exempt link 'panda_lnk0' is not a link of the robot"):
+            meet(typo if meet != typo.bind else PANDA)
+    gov = erg.Governor(PANDA, plain)
+    gov.reset(Q)
+    for add in (lambda ex: plain.add_sphere([0.5, 0.0, 0.5], 0.1, exempt=ex),
+                lambda ex: plain.add_human(erg.Human.from_benchmark(), exempt=ex)):
+        before = len(plain)
+        with pytest.raises(ValueError, match="exempt link 'panda_hnd' is not a link of the robot"):
+            add(["panda_hand", "panda_hnd"])
+        assert len(plain) == before  # nothing was added
+        add(["panda_hand"])
+    gov.step(Q, np.zeros(7), 1e-3)
+    assert gov.info["ok"] and len(plain) == 2 + len(erg.Human.from_benchmark().limbs)
+    assert plain.copy().add_sphere([0.5, 0.0, 0.5], 0.1, exempt=["panda_link7"]) >= 0  # a copy keeps the robot's links
+    with pytest.raises(ValueError, match="panda_hnd"):
+        plain.copy().add_sphere([0.5, 0.0, 0.5], 0.1, exempt=["panda_hnd"])
 
 
 # ---- The prediction ---------------------------------------------------------------------

@@ -102,6 +102,8 @@ class Governor:
         self.scene = scene
         # The scene as this step sees it: copied from `scene` at the start of every step,
         # read by both the field and the DSM (one consistent scene per step).
+        if isinstance(scene, _core.Scene):
+            scene.bind(robot)  # an exempt= typo is refused by the add_* that makes it
         self._scene_now = scene.copy() if isinstance(scene, _core.Scene) else scene
         self.dsm = DynamicSafetyMargin(robot, self._scene_now, self.config)  # checks the gains fit
         self.field = NavigationField(robot, self._scene_now, self.config)

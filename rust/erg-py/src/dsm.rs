@@ -110,6 +110,9 @@ impl Dsm {
     #[new]
     fn new(robot: &Robot, scene: Option<Py<Scene>>, settings: &Bound<'_, PyDict>) -> Result<Self> {
         let model = robot.model.clone();
+        if let Some(scene) = &scene {
+            scene.get().bind_model(&model)?;
+        }
         // Without obstacles, a robot whose collisions are meshes still gets a margin
         // (without self-collision); with obstacles, the geometry must be there.
         let geometry = match robot.geometry() {

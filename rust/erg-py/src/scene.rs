@@ -4,6 +4,7 @@
 use std::sync::{Mutex, MutexGuard};
 
 use erg_core::geometry::{Group, Limb, Obstacle, ObstacleId, ObstaclePatch, ObstacleShape, Scene as CoreScene};
+use erg_core::model::Model;
 use erg_core::spatial::Pose;
 use nalgebra::{Matrix3, Vector3};
 use pyo3::exceptions::{PyAttributeError, PyOverflowError, PyTypeError, PyValueError};
@@ -32,6 +33,9 @@ pub struct Scene {
     inner: Mutex<CoreScene>,
     /// Key point buffers for `update_human` (no allocation per update).
     keypoints: Pool<Vec<f64>>,
+    /// The link names of the robots the scene was given to (`Dsm`): once known, an
+    /// `exempt=` naming another link is refused where it is given. Empty until then.
+    links: Mutex<Vec<String>>,
 }
 
 impl Scene {
@@ -45,6 +49,38 @@ impl Scene {
     /// obstacles were added or removed since the last copy into it.
     pub(crate) fn copy_into(&self, snapshot: &mut CoreScene) {
         snapshot.clone_from(&self.lock());
+    }
+
+    /// Gives the scene to a robot: refuses an exemption already in it that names no
+    /// link of `model`, then remembers the robot's links, so that a later `add_*` with
+    /// such a name (a typo in a perception thread) is refused by that call, not found
+    /// inside a step. A scene shared by several robots accepts the links of any.
+    pub(crate) fn bind_model(&self, model: &Model) -> Result<()> {
+        if let Some((id, link)) = self.lock().unknown_exempt(model) {
+            return Err(invalid(format!("obstacle {id}: exempt link '{link}' is not a link of the robot")));
+        }
+        let mut known = lock(&self.links);
+        for f in &model.frames {
+            if !known.contains(&f.name) {
+                known.push(f.name.clone());
+            }
+        }
+        Ok(())
+    }
+
+    /// `exempt=`: None or a sequence of link names (a bare string is refused, not
+    /// split), each a link of the robots the scene was given to, once it has been.
+    fn exempt_links(&self, obj: Option<&Bound<'_, PyAny>>) -> Result<Vec<String>> {
+        let names = match obj {
+            None => return Ok(Vec::new()),
+            Some(o) if o.is_instance_of::<PyString>() => return Err(invalid("exempt must be a list of link names, not a string")),
+            Some(o) => o.extract::<Vec<String>>().map_err(|_| invalid("exempt must be a list of link names"))?,
+        };
+        let known = lock(&self.links);
+        if let Some(bad) = names.iter().find(|n| !known.is_empty() && !known.contains(n)) {
+            return Err(invalid(format!("exempt link '{bad}' is not a link of the robot this scene is used with")));
+        }
+        Ok(names)
     }
 }
 
@@ -85,15 +121,6 @@ fn pose(obj: &Bound<'_, PyAny>) -> Result<Pose> {
     Ok(Pose { rot: Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]), trans: Vector3::new(m[3], m[7], m[11]) })
 }
 
-/// `exempt=`: None or a sequence of link names (a bare string is refused, not split).
-fn exempt_links(obj: Option<&Bound<'_, PyAny>>) -> Result<Vec<String>> {
-    match obj {
-        None => Ok(Vec::new()),
-        Some(o) if o.is_instance_of::<PyString>() => Err(invalid("exempt must be a list of link names, not a string")),
-        Some(o) => o.extract::<Vec<String>>().map_err(|_| invalid("exempt must be a list of link names")),
-    }
-}
-
 /// `obj.name`, a missing attribute being a TypeError (`what` is not what was asked for).
 fn attribute<'py>(obj: &Bound<'py, PyAny>, name: &str, what: &str) -> Result<Bound<'py, PyAny>> {
     obj.getattr(name).map_err(|e| {
@@ -131,7 +158,7 @@ fn speed(obj: Option<&Bound<'_, PyAny>>) -> Result<f64> {
 
 impl Scene {
     fn add(&self, shape: ObstacleShape, speed: Option<&Bound<'_, PyAny>>, exempt: Option<&Bound<'_, PyAny>>) -> Result<ObstacleId> {
-        let (speed, exempt) = (self::speed(speed)?, exempt_links(exempt)?);
+        let (speed, exempt) = (self::speed(speed)?, self.exempt_links(exempt)?);
         Ok(self.lock().add(shape, speed, exempt, Group::Obstacle)?)
     }
 }
@@ -145,7 +172,16 @@ impl Scene {
 
     /// An independent copy of the scene (same ids, same obstacles).
     fn copy(&self) -> Self {
-        Scene { inner: Mutex::new(self.lock().clone()), keypoints: Pool::default() }
+        Scene { inner: Mutex::new(self.lock().clone()), keypoints: Pool::default(), links: Mutex::new(lock(&self.links).clone()) }
+    }
+
+    /// `scene.bind(robot)`: tells the scene it is used with `robot` (an `erg.Robot`;
+    /// `Governor` and `DynamicSafetyMargin` do it). An obstacle already exempting a link
+    /// the robot does not have raises ValueError; from then on `add_*` and `add_human`
+    /// refuse such an `exempt=` name themselves, so a typo is caught where it is made,
+    /// never inside a step. A scene bound to several robots accepts the links of any.
+    fn bind(&self, robot: &crate::robot::Robot) -> Result<()> {
+        self.bind_model(&robot.model)
     }
 
     /// Makes this scene a copy of `source` in place, reusing its memory: nothing is
@@ -281,7 +317,7 @@ impl Scene {
         let limbs = attribute(human, "limbs", HUMAN)?.try_iter()?.map(|l| limb(&l?, &names)).collect::<Result<Vec<_>>>()?;
         let mut points = vec![0.0; 3 * names.len()];
         read_matrix(&attribute(human, "keypoints", HUMAN)?, "keypoints", 3, &mut points)?;
-        let (speed, exempt) = (self::speed(speed)?, exempt_links(exempt)?);
+        let (speed, exempt) = (self::speed(speed)?, self.exempt_links(exempt)?);
         Ok(self.lock().add_body(names, limbs, &points, speed, exempt, Group::Human)?)
     }
 
