@@ -727,6 +727,10 @@ class PlannerConfig(_Table):
         margins δ (the edges leaving the start and reaching the goal keep at least
         half the endpoint's own clearance).
     time_budget: s, > 0: wall time of one plan (it runs in a background thread).
+    pickup_delay: s, >= 0: a finished plan is taken up no earlier than this much
+        step time (the sum of the steps' dt) after it was asked for. A simulation
+        (``erg simulate``) waits for the plan at that moment and lifts the wall-clock
+        budget, so that its runs are replayable bit for bit.
     step: rad, > 0: the longest edge the search grows at once.
     stall_window: s, > 0: q_v counts as stalled when it moved less than
         ``stall_motion`` (rad, > 0) over this long while still more than
@@ -740,6 +744,7 @@ class PlannerConfig(_Table):
         "enabled": _bool,
         "clearance": _positive,
         "time_budget": _positive,
+        "pickup_delay": _nonnegative,
         "step": _positive,
         "stall_window": _positive,
         "stall_motion": _positive,
@@ -755,6 +760,9 @@ class PlannerConfig(_Table):
     clearance: float = 0.03
     # 1 s: most plans in the benchmark scene take a few to a few hundred ms.
     time_budget: float = 1.0
+    # 0.1 s: most plans are done by then, so a real loop rarely picks one up later than a
+    # simulation does.
+    pickup_delay: float = 0.1
     # 0.5 rad: the usual RRT range for an arm (a tenth of the joint ranges).
     step: float = 0.5
     # 0.2 s still, 1 mrad of motion, 0.01 rad from the target: a stall, not landing.

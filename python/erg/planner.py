@@ -27,6 +27,10 @@ from .config import Config
 
 __all__ = ["Plan", "PathPlanner", "StallMonitor", "Detour"]
 
+# The wall-clock budget of a replayable plan: none that matters (the core's sample count
+# bounds the search).
+_UNTIMED = 3600.0
+
 
 @dataclass(frozen=True)
 class Plan:
@@ -157,6 +161,11 @@ class Detour:
         index: the waypoint aimed at.
         plans: plans started since the last target.
         last_plan: the last :class:`Plan` picked up, or None.
+        replayable: False (the default, for a real loop): a plan is taken up at the first
+            tick after ``pickup_delay`` at which its thread has finished. True (what
+            :func:`erg.sim.simulate` sets): :meth:`aim` waits for the plan at exactly
+            ``pickup_delay`` and the search is bounded by its sample count instead of
+            ``time_budget``, so that a simulation with planning is replayable bit for bit.
     """
 
     # Plans for one target before giving up on it (each after a stall).
@@ -183,6 +192,10 @@ class Detour:
         self._pending: tuple[np.ndarray, np.ndarray] | None = None
         self._generation = 0
         self._seed = 0
+        # Step time (sum of dt) and when the running plan may be taken up.
+        self._clock = 0.0
+        self._due = 0.0
+        self.replayable = False
         self.reset()
 
     def reset(self) -> None:
@@ -206,6 +219,8 @@ class Detour:
     def _request(self, q_v: np.ndarray, q_r: np.ndarray) -> None:
         self.plans += 1
         self.state = "planning"
+        if self.replayable and self._thread is not None:
+            self._thread.join()  # (an older target's plan) so that this one starts now, every run
         if self._thread is not None and self._thread.is_alive():
             self._pending = (q_v.copy(), q_r.copy())  # started when the running one ends
             return
@@ -214,10 +229,13 @@ class Detour:
     def _start(self, q_start: np.ndarray, q_goal: np.ndarray) -> None:
         generation, seed = self._generation, self._seed
         self._seed += 1
+        self._due = self._clock + self.settings.pickup_delay
+        # Replayable: the search ends on its sample count, not on the wall clock.
+        budget = _UNTIMED if self.replayable else None
 
         def work() -> None:
             try:
-                result: Any = self.planner.plan(q_start, q_goal, seed=seed)
+                result: Any = self.planner.plan(q_start, q_goal, seed=seed, time_budget=budget)
             except ValueError as exc:  # the governor's q_v or q_r outside what the core takes
                 result = exc
             with self._lock:
@@ -228,12 +246,19 @@ class Detour:
 
     def aim(self, q_v: np.ndarray, q_r: np.ndarray, dt: float) -> np.ndarray:
         """The target the field should aim at this tick: ``q_r``, or the waypoint being
-        followed. Real-time: never waits for a plan (a finished one is picked up, a new
-        one is only started)."""
+        followed. Real-time: never waits for a plan (a finished one is picked up once
+        ``pickup_delay`` of step time has passed since it was asked for, a new one is
+        only started) — unless :attr:`replayable`, where it waits for it then."""
         if not self.enabled:
             return q_r
-        with self._lock:
-            done, self._result = self._result, None
+        self._clock += dt
+        if self._clock < self._due:
+            done = None  # not before pickup_delay, whether it is finished or not
+        else:
+            if self.replayable and self._thread is not None:
+                self._thread.join()  # a simulation: the plan arrives at the same tick every run
+            with self._lock:
+                done, self._result = self._result, None
         if done is not None:
             self._adopt(done, q_v)
         if self._pending is not None and not (self._thread is not None and self._thread.is_alive()):

@@ -112,6 +112,7 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
     plant = scenario.build_plant()
     scene, ids = scenario.build_scene()
     gov = Governor(robot, scene, scenario.config)
+    gov.detour.replayable = True  # simulated time: plans arrive at the same tick every run
     plant.reset(scenario.initial_q)
     gov.reset(scenario.initial_q)
     log = TickLog(int(round(scenario.duration / DT)), robot.nq)
