@@ -26,7 +26,7 @@ ALL_KEYS = {
     "humans": {"kappa", "delta", "zeta", "approach_speed"},
     "navigation": {"eta", "zeta_q", "delta_q", "circulation", "target_relative", "margin_growth"},
     "governor": {"dt_max"},
-    "planner": {"enabled", "clearance", "time_budget", "step", "stall_window", "stall_motion",
+    "planner": {"enabled", "clearance", "time_budget", "pickup_delay", "step", "stall_window", "stall_motion",
                 "stall_distance", "switch_radius"},
 }
 
