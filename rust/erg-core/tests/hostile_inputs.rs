@@ -5,7 +5,7 @@
 mod common;
 
 use erg_core::algorithms as alg;
-use erg_core::dsm::{gain_stability, sample_configurations, Class, Dsm, DsmSettings, EnergyMax, Mode, ClassGains};
+use erg_core::dsm::{Class, Dsm, DsmSettings, EnergyMax, Mode, ClassGains};
 use erg_core::geometry::{min_distances, DistanceWorkspace, Group, ObstaclePatch, ObstacleShape, PerClass, Scene};
 use erg_core::Data;
 use nalgebra::Vector3;
@@ -169,36 +169,3 @@ fn a_diverging_prediction_gives_zero_with_the_diverged_class() {
     assert_eq!((r.limiting, r.delta, r.class_sample[Class::Diverged.index()]), (Class::Diverged, 0.0, 0));
 }
 
-#[test]
-fn the_gain_stability_bound_separates_stable_from_diverging_gains() {
-    let model = common::panda();
-    let s = settings(1.0);
-    let qs = sample_configurations(&model, 64);
-    assert_eq!(qs.len(), 64 * 7);
-    let ok = gain_stability(&model, &s.kp, &s.kd, 1e-3, &qs).unwrap();
-    assert!(ok.ratio < 1.0, "the default gains are stable: {}", ok.ratio);
-    // kd7 = 14 diverges at the benchmark start (see above): the bound is below it, and
-    // gains at 99 % of the bound do not diverge there.
-    let kd7_max = ok.kd_max[6];
-    eprintln!("ratio {:.3}, kd_max {:?}, kp_max {:?}", ok.ratio, ok.kd_max, ok.kp_max);
-    assert!(kd7_max > 1.0 && kd7_max < 14.0, "{kd7_max}");
-    let bad = gain_stability(&model, &s.kp, &settings(14.0).kd, 1e-3, &qs).unwrap();
-    assert!(bad.ratio >= 1.0, "{}", bad.ratio);
-    let q = common::Q_START;
-    let at_start = gain_stability(&model, &s.kp, &s.kd, 1e-3, &q).unwrap();
-    let mut dsm = Dsm::new(&model, None, settings(0.99 * at_start.kd_max[6])).unwrap();
-    let q_v: Vec<f64> = q.iter().map(|x| x + 0.05).collect();
-    let r = dsm.evaluate(&model, None, None, &q, &[0.0; 7], &q_v, false).unwrap();
-    assert_ne!(r.limiting, Class::Diverged);
-    // The bound is per joint, the others as given; gains above it are flagged.
-    let mut kd = s.kd.clone();
-    kd[6] = 1.01 * at_start.kd_max[6];
-    assert!(gain_stability(&model, &s.kp, &kd, 1e-3, &q).unwrap().ratio > 1.0);
-    kd[6] = 0.99 * at_start.kd_max[6];
-    assert!(gain_stability(&model, &s.kp, &kd, 1e-3, &q).unwrap().ratio < 1.0);
-    let mut kp = s.kp.clone();
-    kp[0] = 1.01 * at_start.kp_max[0];
-    assert!(gain_stability(&model, &kp, &s.kd, 1e-3, &q).unwrap().ratio > 1.0);
-    assert!(gain_stability(&model, &s.kp, &s.kd, 0.0, &q).is_err());
-    assert!(gain_stability(&model, &s.kp, &s.kd, 1e-3, &q[..3]).is_err());
-}

@@ -43,7 +43,8 @@ pub struct Dsm {
 }
 
 /// Beyond this joint speed (rad/s or m/s) no robot moves: the prediction's integration
-/// has blown up (gains too stiff for its step, see `gain_stability`).
+/// has blown up (gains too stiff for its step; the Python `Config` refuses such gains
+/// when it meets the robot, `erg.config.check_prediction_stable`).
 const DIVERGED_SPEED: f64 = 1e4;
 
 /// Whether a predicted sample is one no closed loop reaches: a non-finite position or

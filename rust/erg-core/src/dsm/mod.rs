@@ -13,11 +13,9 @@ mod lever;
 mod pair_screen;
 mod report;
 mod settings;
-mod stability;
 
 pub use energy::energy_threshold;
 pub use evaluate::{Dsm, Trajectory};
 pub use lever::{lever_arms, self_lever_sum, shape_lever_arms};
 pub use report::{Class, DsmReport, CLASSES};
 pub use settings::{ClassGains, DsmSettings, EnergyMax, Mode};
-pub use stability::{gain_stability, sample_configurations, GainStability};
