@@ -185,15 +185,17 @@ def test_persistent_misses_end_in_a_communication_reflex():
     assert sim.late_commands == 0
 
 
-@pytest.mark.xfail(reason="regressed when the 2026-12-16 branches were merged (new defaults / target-relative field / per-step scene copy); open in the tracker", strict=False)
 @pytest.mark.parametrize("name", ["human-pass", "pose"])
 def test_the_real_loop_reproduces_the_simulation(name):
     # The same scenario on the same ideal plant, perfect timing: the same trajectory, to
     # rounding (the robot's gravity is Pinocchio's). The ideal plant because the real
     # loop's first tick comes one cycle after its zero start command, through which an
-    # arm heavier than the model would sag.
+    # arm heavier than the model would sag. The simulation commands the plant as the arm
+    # is commanded (franka=True): the robot refuses a torque faster than 1000 N·m/s, so
+    # the real loop must rate limit, and pose's first ticks (stiff gains, Δ ≈ 4 rad/s)
+    # ask for more.
     sc = scenario(name, 0.5, plant={})
-    expected = simulate(sc).log
+    expected = simulate(sc, franka=True).log
     result, sim = run_fake(sc, f"same-{name}")
     got = result.log
     assert result.metrics["ticks"] == expected["t"].size
@@ -202,6 +204,9 @@ def test_the_real_loop_reproduces_the_simulation(name):
         np.testing.assert_allclose(got[key], expected[key], rtol=0, atol=1e-9, err_msg=key)
     assert np.array_equal(got["limiting"], expected["limiting"])
     assert result.metrics["deadline_misses"] == 0 and sim.late_commands == 0
+    if name == "pose":  # the limiter did act, and the plain simulation differs by it
+        assert np.abs(np.diff(got["tau_sent"], axis=0)).max() == pytest.approx(MAX_TORQUE_RATE * DT)
+        assert np.abs(simulate(sc).log["q"] - got["q"]).max() > 1e-6
 
 
 def test_scene_feed_applies_the_newest_post_from_another_thread():

@@ -8,7 +8,8 @@ same ``gov.step`` and ``gov.torque``. What the arm adds:
   controller model's ``g``), so gravity is compensated once, by the robot;
 - the first command of a session is zero; every command is rate limited to
   1000 N·m/s per joint (libfranka's ``kMaxTorqueRate``, which its torque-control session
-  does not apply for us) and the total torque kept within ``±τ_max``;
+  does not apply for us) and the total torque kept within ``±τ_max``
+  (``erg.sim.franka_command``; ``erg.sim.simulate(..., franka=True)`` models it);
 - a deadline: a command computed from a state older than ``budget`` when it is ready is
   not sent (the robot holds the previous one for that cycle), ``q_v`` is held and the
   miss is counted (:func:`erg.sim.control_loop`). A state's age runs from its arrival,
@@ -35,15 +36,13 @@ import numpy as np
 from .governor import Governor
 from .human import REST_SPEED, min_human_distance
 from .scenarios import Scenario
-from .sim import DT, SimResult, TickLog, _metrics, control_loop
+from .sim import DT, MAX_TORQUE_RATE, SimResult, TickLog, _metrics, control_loop, franka_command
 
 __all__ = ["DEFAULT_BUDGET", "MAX_TORQUE_RATE", "FrankaArm", "SceneFeed", "import_pylibfranka", "run"]
 
 #: The time from receiving a state to sending its command beyond which the command is
 #: dropped, s: half the 1 ms cycle, the other half for the network and libfranka.
 DEFAULT_BUDGET = 0.5e-3
-#: libfranka's bound on the rate of a torque command, N·m/s per joint.
-MAX_TORQUE_RATE = 1000.0
 #: Longest wait for the arm to come to rest before the motion is finished anyway, s.
 REST_TIMEOUT = 5.0
 # Consecutive still cycles that count as at rest.
@@ -213,9 +212,7 @@ class FrankaArm:
         """Send the PD+g torque ``tau`` (nq,) N·m for the current cycle: ``tau − g(q)``,
         rate limited and within ``±τ_max`` in total."""
         g = self.model.gravity(self._q)
-        rate = MAX_TORQUE_RATE * DT
-        cmd = np.clip(np.asarray(tau, dtype=np.float64) - g, self._last_sent - rate, self._last_sent + rate)
-        cmd = np.clip(cmd, -self.tau_max - g, self.tau_max - g)
+        cmd = franka_command(tau, g, self._last_sent, self.tau_max)
         self._write(cmd)
         self.last_tau_applied = cmd + g
 

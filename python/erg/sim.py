@@ -33,10 +33,13 @@ from .human import halt_metrics, min_human_distance
 from .ik import _rotation_vector
 from .scenarios import Scenario
 
-__all__ = ["CLASSES", "DT", "SimResult", "TickLog", "control_loop", "simulate"]
+__all__ = ["CLASSES", "DT", "MAX_TORQUE_RATE", "FrankaCommand", "SimResult", "TickLog", "control_loop",
+           "franka_command", "simulate"]
 
 #: Control period, s (1 kHz).
 DT = 1e-3
+#: libfranka's bound on the rate of a torque command, N·m/s per joint.
+MAX_TORQUE_RATE = 1000.0
 
 #: The constraint classes the metrics judge, with the unit of their margin.
 CLASSES = {
@@ -88,12 +91,16 @@ class SimResult:
         return [metrics, log]
 
 
-def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = None) -> SimResult:
+def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = None, *,
+             franka: bool = False) -> SimResult:
     """Run ``scenario`` for its duration at 1 kHz.
 
     Args:
         scenario: a loaded scenario (``erg.scenarios.load``).
         progress: called as ``progress(ticks_done, ticks_total)`` about every 1 %.
+        franka: command the plant as ``erg.franka`` commands a Franka (:class:`FrankaCommand`:
+            a zero first command, the torque rate limited), the simulation ``erg run``
+            reproduces; otherwise the PD+g torque is applied as it is.
 
     Returns:
         A :class:`SimResult`. Its ``log`` holds, for N ticks (n = number of joints):
@@ -115,7 +122,8 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
     plant.reset(scenario.initial_q)
     gov.reset(scenario.initial_q)
     log = TickLog(int(round(scenario.duration / DT)), robot.nq)
-    control_loop(scenario, gov, scene, ids, plant, log, progress)
+    arm = FrankaCommand(plant, robot) if franka else plant
+    control_loop(scenario, gov, scene, ids, arm, log, progress)
     log = log.arrays()
     return SimResult(scenario, log, _metrics(scenario, robot, log))
 
@@ -164,6 +172,52 @@ class TickLog:
         log["delta_classes"] = np.array(self.delta_classes).reshape(n, len(self.class_names))
         log["class_names"] = np.array(self.class_names)
         return log
+
+
+def franka_command(tau: np.ndarray, g: np.ndarray, last_sent: np.ndarray, tau_max: np.ndarray) -> np.ndarray:
+    """What a Franka is sent for the PD+g torque ``tau`` (nq,) N·m: the part on top of
+    the gravity ``g`` (the robot adds its own), at most ``MAX_TORQUE_RATE``·DT per joint
+    from ``last_sent`` (a faster command is a reflex, not a command) and kept so that the
+    total stays within ±``tau_max``."""
+    rate = MAX_TORQUE_RATE * DT
+    cmd = np.clip(np.asarray(tau, dtype=np.float64) - g, last_sent - rate, last_sent + rate)
+    return np.clip(cmd, -tau_max - g, tau_max - g)
+
+
+class FrankaCommand:
+    """A simulated plant commanded through :func:`franka_command`, as ``erg.franka.FrankaArm``
+    commands the arm: from a zero command at the start, gravity from the controller's
+    ``model`` at the measured state. The rate limit lags a stiff PD's first ticks, which
+    the plain simulation does not; with it, the simulation is the real loop's.
+
+    Args:
+        plant: the simulated arm (``erg.plant.Plant``), reset.
+        model: the controller's ``erg.Robot``.
+    """
+
+    def __init__(self, plant, model):
+        self.plant, self.model = plant, model
+        self.tau_max = np.asarray(model.tau_max, dtype=np.float64)
+        self._last_sent = np.zeros(model.nq)
+        self._q = None
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        q, dq = self.plant.measure()
+        self._q = q.copy()
+        return q, dq
+
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.plant.state
+
+    @property
+    def last_tau_applied(self) -> np.ndarray:
+        return self.plant.last_tau_applied
+
+    def step(self, tau) -> None:
+        g = self.model.gravity(self._q)
+        self._last_sent = franka_command(tau, g, self._last_sent, self.tau_max)
+        self.plant.step(self._last_sent + g)
 
 
 def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, log: TickLog,
