@@ -139,7 +139,7 @@ def _simulate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else Path("erg-out") / scenario.name
 
     t0 = time.perf_counter()
-    result = simulate(scenario, progress=_ProgressBar(scenario.duration))
+    result = simulate(scenario, progress=_ProgressBar(scenario.duration), franka=args.franka)
     wall = time.perf_counter() - t0
     written = result.save(out)
     if not args.no_plots:
@@ -243,6 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     simulate.add_argument("--out", metavar="DIR", help="output folder (default: erg-out/<scenario name>)")
     simulate.add_argument("--duration", metavar="S", type=float, help="simulated time, s (default: the scenario's)")
     simulate.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    simulate.add_argument("--franka", action="store_true",
+                          help="command the plant as erg run commands a Franka: a zero first command, "
+                          "the torque rate limited to 1000 N·m/s")
     simulate.set_defaults(run=_simulate)
 
     run = sub.add_parser(
