@@ -17,7 +17,8 @@ import pytest
 import erg
 from erg import fake_franka as ff
 from erg import scenarios
-from erg.franka import MAX_TORQUE_RATE, FrankaArm, SceneFeed, run
+from erg.franka import MAX_TORQUE_RATE, FrankaArm, SceneFeed, _ee_payload, run
+from erg.plant import Plant
 from erg.scenarios import Reference
 from erg.sim import DT, simulate
 
@@ -64,6 +65,26 @@ def test_gravity_is_compensated_once():
     assert np.abs(result.log["q"] - Q0).max() < 1e-9
     # What the log calls applied is the total torque: the PD part plus gravity.
     np.testing.assert_allclose(result.log["tau_applied"][-1], sim.gravity(Q0), atol=1e-9)
+
+
+def test_a_declared_load_is_the_controllers_too():
+    # 1.5 kg off the flange's axis: the robot compensates its gravity (set_load), and the
+    # controller's model carries it, so the total torque it keeps within ±τ_max and logs
+    # is the robot's, and its dynamics are the robot's.
+    com, inertia = np.array([0.02, -0.01, 0.08]), np.diag([4e-3, 3e-3, 2e-3]) + 5e-4
+    load = (1.5, com, inertia)
+    plant = Plant.panda(payload_frame="panda_link8", payload_mass=1.5, payload_com=com, payload_inertia=inertia)
+    sc = scenario("reach", 0.2, plant={}, initial_q=Q0, references=(Reference(0.0, q=Q0),))
+    sc = dataclasses.replace(sc, expect=dataclasses.replace(sc.expect, target=0))
+    sim = ff.Simulator(plant, Q0).serve("load")
+    result = run(sc, ff.Robot("load"), franka=ff, clock=sim.clock, load=load)
+    assert sim.load[0] == 1.5 and not sim.errors
+    assert np.abs(np.array(sim.commands)).max() < 1e-9  # held by the robot's compensation
+    np.testing.assert_allclose(result.log["tau_applied"][-1], sim.gravity(Q0), atol=1e-9)
+    state = ff.Robot("load").read_once()
+    robot = erg.panda().with_payload(*_ee_payload(erg.panda(), *load))
+    mass = np.array(ff.Robot("load").load_model().mass(state)).reshape(7, 7, order="F")
+    np.testing.assert_allclose(robot.mass_matrix(state.q), mass, atol=1e-9)
 
 
 def test_first_command_is_zero_and_the_rate_and_torque_limits_hold():

@@ -43,6 +43,8 @@ __all__ = ["DEFAULT_BUDGET", "MAX_TORQUE_RATE", "FrankaArm", "SceneFeed", "impor
 #: The time from receiving a state to sending its command beyond which the command is
 #: dropped, s: half the 1 ms cycle, the other half for the network and libfranka.
 DEFAULT_BUDGET = 0.5e-3
+#: The Panda's flange, the frame of ``set_load``'s centre of mass and inertia.
+FLANGE = "panda_link8"
 #: Longest wait for the arm to come to rest before the motion is finished anyway, s.
 REST_TIMEOUT = 5.0
 # Consecutive still cycles that count as at rest.
@@ -118,7 +120,7 @@ class FrankaArm:
             (default: pylibfranka).
         load: the payload the robot compensates, (mass kg, centre of mass (3,) m in the
             flange frame, inertia (3, 3) kg·m² about it), declared with ``set_load`` at
-            :meth:`start`; default none. The controller's model must carry the same.
+            :meth:`start`; default none. ``model`` must carry the same (:func:`run` sees to it).
         budget: deadline from a state's arrival to its command, s.
         clock: the time source of the deadline, s (a fake robot's in tests).
 
@@ -270,6 +272,15 @@ class Stop:
     rest: dict[str, Any]
 
 
+def _ee_payload(model, mass: float, com: np.ndarray, inertia: np.ndarray):
+    """A load in ``set_load``'s flange frame as ``Governor.set_payload`` takes it: (mass,
+    centre of mass, inertia) in ``model``'s end-effector frame."""
+    q = 0.5 * (model.q_min + model.q_max)  # any q: both frames are on the last link
+    T = np.linalg.inv(model.frame_placement(q)) @ model.frame_placement(q, FLANGE)
+    R = T[:3, :3]
+    return mass, R @ com + T[:3, 3], R @ inertia @ R.T
+
+
 def _warm_up(gov: Governor, scene, q: np.ndarray) -> None:
     """Make the tick's first calls while the arm is still idle, then reset ``gov``."""
     robot, dq = gov.robot, np.zeros(gov.nq)
@@ -294,7 +305,8 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     Args:
         scenario: a loaded scenario.
         robot: a connected ``pylibfranka.Robot`` (or ``erg.fake_franka.Robot``).
-        franka, load, budget, clock: as in :class:`FrankaArm`.
+        franka, load, budget, clock: as in :class:`FrankaArm`; the load is also declared to
+            the governor (``Governor.set_payload``).
         progress: as in ``erg.sim.simulate``.
         feed: obstacles and people posted by other threads, applied every tick.
 
@@ -310,6 +322,12 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     scene, ids = scenario.build_scene()
     gov = Governor(model, scene, scenario.config)
     arm = FrankaArm(robot, model, franka=franka, load=load, budget=budget, clock=clock)
+    if arm.load[0] > 0.0:
+        # The controller's model carries the load the robot compensates: the DSM predicts
+        # with it, and the gravity taken off the command (so the total kept within ±τ_max)
+        # is the robot's.
+        gov.set_payload(*_ee_payload(model, *arm.load))
+        arm.model = gov.robot
     _warm_up(gov, scene, np.array(robot.read_once().q, dtype=np.float64))
     gov.reset(arm.start())
     log = TickLog(int(round(scenario.duration / DT)), model.nq, deadline=True)
