@@ -177,7 +177,7 @@ class TickLog:
 def franka_command(tau: np.ndarray, g: np.ndarray, last_sent: np.ndarray, tau_max: np.ndarray) -> np.ndarray:
     """What a Franka is sent for the PD+g torque ``tau`` (nq,) N·m: the part on top of
     the gravity ``g`` (the robot adds its own), at most ``MAX_TORQUE_RATE``·DT per joint
-    from ``last_sent`` (a faster command is a reflex, not a command) and kept so that the
+    from ``last_sent`` (the robot answers a faster one with a reflex) and kept so that the
     total stays within ±``tau_max``."""
     rate = MAX_TORQUE_RATE * DT
     cmd = np.clip(np.asarray(tau, dtype=np.float64) - g, last_sent - rate, last_sent + rate)
@@ -187,8 +187,8 @@ def franka_command(tau: np.ndarray, g: np.ndarray, last_sent: np.ndarray, tau_ma
 class FrankaCommand:
     """A simulated plant commanded through :func:`franka_command`, as ``erg.franka.FrankaArm``
     commands the arm: from a zero command at the start, gravity from the controller's
-    ``model`` at the measured state. The rate limit lags a stiff PD's first ticks, which
-    the plain simulation does not; with it, the simulation is the real loop's.
+    ``model`` at the measured state. Where a stiff PD asks for more than 1 N·m a tick,
+    the arm lags the plain simulation; this one it does not.
 
     Args:
         plant: the simulated arm (``erg.plant.Plant``), reset.
