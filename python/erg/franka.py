@@ -8,7 +8,8 @@ same ``gov.step`` and ``gov.torque``. What the arm adds:
   controller model's ``g``), so gravity is compensated once, by the robot;
 - the first command of a session is zero; every command is rate limited to
   1000 N·m/s per joint (libfranka's ``kMaxTorqueRate``, which its torque-control session
-  does not apply for us) and the total torque kept within ``±τ_max``;
+  does not apply for us) and the total torque kept within ``±τ_max``
+  (``erg.sim.franka_command``; ``erg.sim.simulate(..., franka=True)`` models it);
 - a deadline: a command computed from a state older than ``budget`` when it is ready is
   not sent (the robot holds the previous one for that cycle), ``q_v`` is held and the
   miss is counted (:func:`erg.sim.control_loop`). A state's age runs from its arrival,
@@ -35,15 +36,15 @@ import numpy as np
 from .governor import Governor
 from .human import REST_SPEED, min_human_distance
 from .scenarios import Scenario
-from .sim import DT, SimResult, TickLog, _metrics, control_loop
+from .sim import DT, MAX_TORQUE_RATE, SimResult, TickLog, _metrics, control_loop, franka_command
 
 __all__ = ["DEFAULT_BUDGET", "MAX_TORQUE_RATE", "FrankaArm", "SceneFeed", "import_pylibfranka", "run"]
 
 #: The time from receiving a state to sending its command beyond which the command is
 #: dropped, s: half the 1 ms cycle, the other half for the network and libfranka.
 DEFAULT_BUDGET = 0.5e-3
-#: libfranka's bound on the rate of a torque command, N·m/s per joint.
-MAX_TORQUE_RATE = 1000.0
+#: The Panda's flange, the frame of ``set_load``'s centre of mass and inertia.
+FLANGE = "panda_link8"
 #: Longest wait for the arm to come to rest before the motion is finished anyway, s.
 REST_TIMEOUT = 5.0
 # Consecutive still cycles that count as at rest.
@@ -119,7 +120,7 @@ class FrankaArm:
             (default: pylibfranka).
         load: the payload the robot compensates, (mass kg, centre of mass (3,) m in the
             flange frame, inertia (3, 3) kg·m² about it), declared with ``set_load`` at
-            :meth:`start`; default none. The controller's model must carry the same.
+            :meth:`start`; default none. ``model`` must carry the same (:func:`run` sees to it).
         budget: deadline from a state's arrival to its command, s.
         clock: the time source of the deadline, s (a fake robot's in tests).
 
@@ -213,9 +214,7 @@ class FrankaArm:
         """Send the PD+g torque ``tau`` (nq,) N·m for the current cycle: ``tau − g(q)``,
         rate limited and within ``±τ_max`` in total."""
         g = self.model.gravity(self._q)
-        rate = MAX_TORQUE_RATE * DT
-        cmd = np.clip(np.asarray(tau, dtype=np.float64) - g, self._last_sent - rate, self._last_sent + rate)
-        cmd = np.clip(cmd, -self.tau_max - g, self.tau_max - g)
+        cmd = franka_command(tau, g, self._last_sent, self.tau_max)
         self._write(cmd)
         self.last_tau_applied = cmd + g
 
@@ -273,6 +272,15 @@ class Stop:
     rest: dict[str, Any]
 
 
+def _ee_payload(model, mass: float, com: np.ndarray, inertia: np.ndarray):
+    """A load in ``set_load``'s flange frame as ``Governor.set_payload`` takes it: (mass,
+    centre of mass, inertia) in ``model``'s end-effector frame."""
+    q = 0.5 * (model.q_min + model.q_max)  # any q: both frames are on the last link
+    T = np.linalg.inv(model.frame_placement(q)) @ model.frame_placement(q, FLANGE)
+    R = T[:3, :3]
+    return mass, R @ com + T[:3, 3], R @ inertia @ R.T
+
+
 def _warm_up(gov: Governor, scene, q: np.ndarray) -> None:
     """Make the tick's first calls while the arm is still idle, then reset ``gov``."""
     robot, dq = gov.robot, np.zeros(gov.nq)
@@ -297,7 +305,8 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     Args:
         scenario: a loaded scenario.
         robot: a connected ``pylibfranka.Robot`` (or ``erg.fake_franka.Robot``).
-        franka, load, budget, clock: as in :class:`FrankaArm`.
+        franka, load, budget, clock: as in :class:`FrankaArm`; the load is also declared to
+            the governor (``Governor.set_payload``).
         progress: as in ``erg.sim.simulate``.
         feed: obstacles and people posted by other threads, applied every tick.
 
@@ -313,6 +322,12 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     scene, ids = scenario.build_scene()
     gov = Governor(model, scene, scenario.config)
     arm = FrankaArm(robot, model, franka=franka, load=load, budget=budget, clock=clock)
+    if arm.load[0] > 0.0:
+        # The controller's model carries the load the robot compensates: the DSM predicts
+        # with it, and the gravity taken off the command (so the total kept within ±τ_max)
+        # is the robot's.
+        gov.set_payload(*_ee_payload(model, *arm.load))
+        arm.model = gov.robot
     _warm_up(gov, scene, np.array(robot.read_once().q, dtype=np.float64))
     gov.reset(arm.start())
     log = TickLog(int(round(scenario.duration / DT)), model.nq, deadline=True)
