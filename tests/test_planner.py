@@ -1,9 +1,11 @@
 """The joint-space planner (``erg.planner``) and the governor's detours around what the
 navigation field cannot escape.
 
-Path validity is measured independently of erg: coal (through ``reference_dsm``) checks
-every waypoint and points along every edge against the class margins δ; the closed-loop
-runs use the harness of ``test_governor`` (Pinocchio plant, coal monitor).
+Validity is judged independently of erg, by ``safety_monitor`` (coal distances, Pinocchio
+kinematics): a path is checked at points 1 mrad apart with the monitor's distance bound and
+certified between them with its lever arms; the closed-loop runs use the harness of
+``test_governor`` (Pinocchio plant with 1 kg of unmodelled payload, the monitor on the
+plant's true state at every tick).
 """
 
 from __future__ import annotations
@@ -14,49 +16,82 @@ import numpy as np
 import pytest
 
 import erg
-import reference_dsm
 from erg import benchmark, scenes
 from erg.planner import PathPlanner, StallMonitor
-pytest.skip("its helpers (assert_within_limits, run_all) left tests/test_governor.py when the suite moved to tests/safety_monitor.py; to be ported", allow_module_level=True)
+from safety_monitor import SafetyMonitor
+from test_governor import CFG as FIELD_ALONE
+from test_governor import Q_START, REACHED, ROBOT, SETTLED, Worker, _scene_of, _sphere, assert_safe
 
-from test_governor import CFG, Q_START, ROBOT, _scene_of, _sphere, assert_within_limits, run_all  # noqa: E402
+CFG = FIELD_ALONE.updated({"planner": {"enabled": True}})  # planning is off by default
 
-CFG = CFG.updated({"planner": {"enabled": True}})  # planning is off by default
-
-DELTA = {"obstacles": CFG.obstacles.delta, "humans": CFG.humans.delta}
+DELTA = {"obstacles": CFG.obstacles.delta, "humans": CFG.humans.delta, None: CFG.self_collision.delta}
 
 
 @pytest.fixture(scope="module")
-def coal_ref():
-    ref = reference_dsm.ReferenceDSM()
-    ref.req.gjk_tolerance = 1e-8
-    return ref
+def monitor():
+    # tighter than its defaults: a path's bound within 1 mm or 2 % of coal's distance
+    return SafetyMonitor(CFG.ee_speed.v_max, CFG.ee_speed.omega_max, abs_tol=1e-3, rel_tol=0.02)
 
 
-def coal_clearance(ref, obstacles, q) -> float:
-    """Smallest signed distance beyond its class's δ over every robot–obstacle and self
-    pair at q, with coal (m)."""
-    compiled = ref.compile_obstacles(obstacles)
-    tfs = ref.piece_transforms(q)
-    out = min(ref.shape_obstacle_distance(ref.shapes[s], tfs, ob) - DELTA[ob.group]
-              for s, ob in ref.obstacle_pairs(compiled))
-    shapes = ref.shapes
-    self_d = min(ref.shape_shape_distance(shapes[a], shapes[b], tfs) for a, b in ref.self_pairs)
-    return min(out, self_d - CFG.self_collision.delta)
+def clearance(monitor, obstacles, q) -> float:
+    """Coal's smallest distance beyond its class's δ over every robot–obstacle, robot–person
+    and self pair at q, m."""
+    return min(monitor.exact_min(q, obstacles, group) - delta for group, delta in DELTA.items())
+
+
+def path_clearance(monitor, path, obstacles, spacing=2e-3) -> float:
+    """A lower bound of the smallest distance beyond δ over every point of the polyline
+    ``path`` (not only its samples), m: the monitor's bound at points ``spacing`` rad apart
+    (∞-norm), less half the farthest any robot point moves between two of them (a point
+    of an edge is within ``t·L`` of one end and ``(1 − t)·L`` of the other; self pairs:
+    both shapes move)."""
+    dense = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(np.ceil(np.abs(b - a).max() / spacing)))
+        dense.append(a + np.outer(np.arange(1, n + 1) / n, b - a))
+    dense = np.concatenate(dense)
+    zeros = np.zeros_like(dense)
+    report = monitor.check(dense, zeros, zeros, obstacles)
+    half = 0.5 * float((np.abs(np.diff(dense, axis=0)) @ monitor.levers.T).max())
+    return min(report.min_obstacle - DELTA["obstacles"] - half, report.min_human - DELTA["humans"] - half,
+               report.min_self - DELTA[None] - 2.0 * half)
+
+
+def _plate(angle, r0, r1, height, half_thickness=0.02):
+    """A vertical plate standing on the floor in the half-plane at ``angle`` about the
+    base's z axis, from ``r0`` to ``r1`` m from the axis."""
+    c, s = math.cos(angle), math.sin(angle)
+    pose = np.eye(4)
+    pose[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    pose[:3, 3] = [c * 0.5 * (r0 + r1), s * 0.5 * (r0 + r1), 0.5 * height]
+    return {"kind": "box", "name": "plate", "pose": pose, "half_extents": (0.5 * (r1 - r0), half_thickness, 0.5 * height),
+            "speed": 0.0, "exempt": (), "group": "obstacles"}
+
+
+def fence():
+    """Joint 1 swings the arm from 0 to 2.2 rad; a plate 0.9 m tall stands across the way,
+    from 0.22 m to 0.9 m from the base axis: the field presses the arm against it and
+    settles there (every other joint of the target is the start's), while a path lifts
+    the hand over it."""
+    q_r = Q_START.copy()
+    q_r[0] = 2.2
+    return q_r, [_plate(1.1, 0.22, 0.9, 0.9)]
 
 
 def saddle():
-    """Joint 1 swings the hand along an arc through a sphere: the attraction drives it
-    straight in, and a large sphere leaves the field a saddle it cannot slide off."""
+    """Joint 1 swings the hand along an arc through a sphere of 12 cm."""
     q_r = Q_START.copy()
     q_r[0] = 2.2
     mid = Q_START.copy()
     mid[0] = 1.1
-    hand = ROBOT.frame_placement(mid)[:3, 3]
-    return q_r, [_sphere(hand, 0.12)]
+    return q_r, [_sphere(ROBOT.frame_placement(mid)[:3, 3], 0.12)]
 
 
-def test_benchmark_scene_path_is_valid_by_coal(coal_ref):
+def test_benchmark_scene_paths_are_collision_free_by_the_monitor(monitor):
+    """Three paths with a detour (more than the straight edge) to random admissible goals
+    in the benchmark scene: the waypoints' reported clearance is coal's, and every point
+    of every edge is clear of δ (the planner's clearance beyond it, less near the start
+    and the goal) and inside the joint ranges less δ_q."""
     scene, _ = scenes.benchmark_scene()
     planner = PathPlanner(ROBOT, scene, CFG)
     rng = np.random.default_rng(3)
@@ -71,21 +106,30 @@ def test_benchmark_scene_path_is_valid_by_coal(coal_ref):
             continue
         found += 1
         assert np.array_equal(plan.path[0], Q_START) and np.array_equal(plan.path[-1], goal)
-        # the waypoints' reported clearance is the exact one, and coal agrees with it
+        # exact capsules: the URDF's pieces differ by up to 6.4e-5 m where it rounds angles
         for q, c in zip(plan.path, plan.clearance):
-            assert coal_clearance(coal_ref, benchmark.OBSTACLES, q) == pytest.approx(c, abs=1e-5)
-        # every edge, sampled every 5 mrad: nowhere closer than δ (the certificate holds
-        # beyond the start's and goal's neighbourhoods, which keep half their clearance)
-        worst = math.inf
-        for a, b in zip(plan.path[:-1], plan.path[1:]):
-            n = max(2, int(np.ceil(np.abs(b - a).max() / 5e-3)))
-            for t in np.linspace(0.0, 1.0, n + 1):
-                worst = min(worst, coal_clearance(coal_ref, benchmark.OBSTACLES, a + t * (b - a)))
-        assert worst > 0.0, worst
-        assert np.all((plan.path >= ROBOT.q_min + CFG.navigation.delta_q) & (plan.path <= ROBOT.q_max - CFG.navigation.delta_q))
+            assert clearance(monitor, benchmark.OBSTACLES, q) == pytest.approx(c, abs=1e-4)
+        ends = min(plan.clearance[0], plan.clearance[-1])
+        worst = path_clearance(monitor, plan.path, benchmark.OBSTACLES)
+        # less the bound's slack: half the motion between samples (≤ 4.6 mm on the Panda at
+        # 2 mrad) and the monitor's refresh tolerance (≤ 1 mm at these distances)
+        assert worst >= min(CFG.planner.clearance, 0.5 * ends) - 6e-3, (worst, ends)
+        margin = CFG.navigation.delta_q
+        assert np.all((plan.path >= ROBOT.q_min + margin) & (plan.path <= ROBOT.q_max - margin))
         if found == 3:
             break
     assert found == 3
+
+
+def test_the_fence_path_goes_over_the_plate(monitor):
+    """The straight edge crosses the plate (coal); the path found around it does not, and
+    keeps the planner's clearance beyond δ away from the start."""
+    q_r, obstacles = fence()
+    plan = PathPlanner(ROBOT, _scene_of(obstacles)(), CFG).plan(Q_START, q_r, seed=0)
+    assert plan.found and len(plan.path) > 2
+    assert min(clearance(monitor, obstacles, Q_START + t * (q_r - Q_START)) for t in np.linspace(0.0, 1.0, 45)) < 0.0
+    assert path_clearance(monitor, plan.path, obstacles) > 0.0
+    assert max(ROBOT.frame_placement(q)[2, 3] for q in plan.path) > 0.9 + 0.05  # above the plate
 
 
 def test_same_seed_same_path_and_inadmissible_ends_are_reported():
@@ -94,11 +138,18 @@ def test_same_seed_same_path_and_inadmissible_ends_are_reported():
     q_r, _ = saddle()
     a, b = (planner.plan(Q_START, q_r, seed=5, time_budget=60.0) for _ in range(2))
     assert a.found and np.array_equal(a.path, b.path)
-    inside = Q_START.copy()
-    inside[3] = ROBOT.q_max[3]  # on the joint limit: outside the ranges less delta_q
-    assert planner.plan(Q_START, inside).status == "goal_inadmissible"
-    assert planner.plan(inside, Q_START).status == "start_inadmissible"
-    assert planner.plan(Q_START, inside).path.shape == (0, ROBOT.nq)
+    at_limit = Q_START.copy()
+    at_limit[3] = ROBOT.q_max[3]  # on the joint limit: outside the ranges less delta_q
+    assert planner.plan(Q_START, at_limit).status == "goal_inadmissible"
+    assert planner.plan(at_limit, Q_START).status == "start_inadmissible"
+    assert planner.plan(Q_START, at_limit).path.shape == (0, ROBOT.nq)
+    # the arm inside the plate: in range, but closer than δ
+    q_r, obstacles = fence()
+    in_plate = Q_START.copy()
+    in_plate[0] = 1.1
+    planner = PathPlanner(ROBOT, _scene_of(obstacles)(), CFG)
+    assert planner.plan(Q_START, in_plate).status == "goal_inadmissible"
+    assert planner.plan(in_plate, q_r).status == "start_inadmissible"
 
 
 @pytest.mark.parametrize(
@@ -106,9 +157,13 @@ def test_same_seed_same_path_and_inadmissible_ends_are_reported():
     [
         (lambda p: p.plan(np.zeros(6), Q_START), "q_start"),
         (lambda p: p.plan(Q_START, np.full(7, np.nan)), "q_goal"),
+        (lambda p: p.plan(np.full(7, np.inf), Q_START), "q_start"),
         (lambda p: p.plan(Q_START, Q_START, seed=-1), "seed"),
+        (lambda p: p.plan(Q_START, Q_START, seed=True), "seed"),
+        (lambda p: p.plan(Q_START, Q_START, seed=1.0), "seed"),
         (lambda p: p.plan(Q_START, Q_START, time_budget=0.0), "time_budget"),
         (lambda p: p.plan(Q_START, Q_START, time_budget=math.inf), "time_budget"),
+        (lambda p: p.plan(Q_START, Q_START, time_budget=math.nan), "time_budget"),
     ],
 )
 def test_bad_input_raises_value_error(call, match):
@@ -116,7 +171,20 @@ def test_bad_input_raises_value_error(call, match):
         call(PathPlanner(ROBOT, None, CFG))
 
 
-@pytest.mark.parametrize("table", [{"clearance": -0.01}, {"enabled": 1}, {"stall_window": math.nan}, {"speed": 1.0}])
+def test_bad_target_starts_no_plan():
+    """A governor with planning refuses a bad target before the detour sees it: no plan
+    is started and the old target is kept."""
+    q_r, obstacles = fence()
+    gov = erg.Governor(ROBOT, _scene_of(obstacles)(), CFG)
+    gov.reset(Q_START)
+    for bad in (np.full(7, np.nan), np.zeros(6)):
+        with pytest.raises(ValueError, match="q_r"):
+            gov.set_target(bad)
+    assert gov.detour.state == "idle" and gov.detour.plans == 0 and np.array_equal(gov.q_r, Q_START)
+
+
+@pytest.mark.parametrize("table", [{"clearance": -0.01}, {"enabled": 1}, {"stall_window": math.nan},
+                                   {"time_budget": 0.0}, {"speed": 1.0}])
 def test_bad_planner_config_raises_value_error(table):
     with pytest.raises(ValueError, match="planner"):
         erg.Config(planner=table)
@@ -132,32 +200,40 @@ def test_stall_monitor():
     assert not any(m.update(q, q + 1e-3, 1e-3) for _ in range(300))  # at its target
 
 
-def test_target_behind_a_sphere_is_reached_by_a_detour_without_violation():
-    """A target behind a sphere on the hand's arc: the governor plans a detour at
-    ``set_target`` (the straight edge is blocked), follows it, and gets there (as close as
-    the field lets it inside ζ: the target is 8 cm from the sphere), with nothing closer
-    than δ (coal) and within every limit; with ``[planner] enabled = false`` the run is
-    as safe."""
-    q_r, obstacles = saddle()
-    off = CFG.updated({"planner": {"enabled": False}})
-    [on_run], [off_run] = (run_all([{"q_r": q_r, "duration": 8.0}], scene_factory=_scene_of(obstacles),
-                                   obstacles=obstacles, config=config) for config in (CFG, off))
-    assert np.max(np.abs(on_run.q_v - q_r)) < 0.05, np.max(np.abs(on_run.q_v - q_r))
+def test_target_behind_a_plate_is_reached_only_with_planning():
+    """The fence: with planning the governor follows a detour over the plate and lands on
+    the target; the field alone settles against the plate, short of it. Both runs stay
+    clear of δ and within every limit (the monitor, every tick, on the plant's true state)."""
+    q_r, obstacles = fence()
+    on, off = (Worker(1.0, _scene_of(obstacles), obstacles, config) for config in (CFG, FIELD_ALONE))
+    on_run, off_run = on.run(q_r, 5.0), off.run(q_r, 4.5)
+    assert on_run.reached, np.max(np.abs(on_run.q_v - q_r))
+    plan = on.gov.detour.last_plan
+    assert plan.found and len(plan.path) > 2
+    assert not off_run.reached and off_run.drift < SETTLED and off_run.progress < 0.9, (off_run.drift, off_run.progress)
     for run in (on_run, off_run):
-        assert run.min_obstacle >= CFG.obstacles.delta - 1e-3 and run.min_self >= 0.0
-        assert_within_limits(run)
+        assert run.report.min_obstacle > CFG.obstacles.delta and math.isfinite(run.report.min_self)
+        assert_safe(run)
 
 
 def test_blocked_straight_edge_gives_a_detour_to_follow():
-    q_r, obstacles = saddle()
-    gov = erg.Governor(ROBOT, _scene_of(obstacles)(), CFG)
-    gov.reset(Q_START)
-    gov.set_target(q_r)
+    """``set_target`` plans in the background; the next ``step`` picks up the path and aims
+    at its first waypoint, not at the target."""
+    q_r, obstacles = fence()
+    scene = _scene_of(obstacles)()
+    gov, alone = erg.Governor(ROBOT, scene, CFG), erg.Governor(ROBOT, scene, FIELD_ALONE)
+    for g in (gov, alone):
+        g.reset(Q_START)
+        g.set_target(q_r)
+    assert gov.detour.state == "planning"
     gov.detour._thread.join()
-    q_v = gov.step(Q_START, np.zeros(7), 1e-3)
-    assert gov.detour.state == "following" and len(gov.detour.waypoints) > 2
-    assert np.array_equal(gov.detour.waypoints[-1], q_r) and np.array_equal(gov.q_r, q_r)
-    assert not np.array_equal(q_v, Q_START)
+    q_v, q_alone = gov.step(Q_START, np.zeros(7), 1e-3), alone.step(Q_START, np.zeros(7), 1e-3)
+    detour = gov.detour
+    assert detour.state == "following" and len(detour.waypoints) > 2 and detour.index >= 1
+    assert np.array_equal(detour.waypoints[-1], q_r) and np.array_equal(gov.q_r, q_r)
+    # towards the waypoint, and not where the field alone goes
+    step, waypoint = q_v - Q_START, detour.waypoints[detour.index] - Q_START
+    assert step @ waypoint > 0.0 and not np.allclose(q_v, q_alone)
 
 
 class _FieldAlone:
@@ -173,19 +249,23 @@ class _FieldAlone:
         return q_r
 
 
-def test_planning_off_reproduces_the_field_alone():
-    """``enabled = false`` gives the same q_v, bit for bit, as a governor that aims at the
-    target only, on the saddle where a detour would be planned."""
-    q_r, obstacles = saddle()
+def test_planning_off_by_default_reproduces_the_field_alone():
+    """The default configuration does not plan, and gives the same q_v, bit for bit, as a
+    governor that aims at the target only, on the fence where a detour would be planned."""
+    assert erg.Config().planner.enabled is False
+    q_r, obstacles = fence()
     scene = _scene_of(obstacles)()
-    off = CFG.updated({"planner": {"enabled": False}})
-    gov, ref = erg.Governor(ROBOT, scene, off), erg.Governor(ROBOT, scene, CFG)
+    gov, ref = erg.Governor(ROBOT, scene), erg.Governor(ROBOT, scene, CFG)
     ref.detour = _FieldAlone()
     for g in (gov, ref):
         g.reset(Q_START)
         g.set_target(q_r)
-    assert gov.detour.state == "off"
+    assert gov.detour.state == "off" and gov.detour.planner is None
     rng = np.random.default_rng(0)
+    moved = 0.0
     for _ in range(200):
         q, dq = Q_START + rng.normal(0, 0.01, 7), rng.normal(0, 0.05, 7)
-        assert np.array_equal(gov.step(q, dq, 1e-3), ref.step(q, dq, 1e-3))
+        q_v = gov.step(q, dq, 1e-3)
+        assert np.array_equal(q_v, ref.step(q, dq, 1e-3))
+        moved = max(moved, float(np.abs(q_v - Q_START).max()))
+    assert moved > 1e-3 and gov.detour.state == "off"  # it moved: the comparison is not of two frozen q_v
