@@ -2,7 +2,7 @@
 navigation field cannot escape.
 
 Validity is judged independently of erg, by ``safety_monitor`` (coal distances, Pinocchio
-kinematics): a path is checked at points 1 mrad apart with the monitor's distance bound and
+kinematics): a path is checked at points 2 mrad apart with the monitor's distance bound and
 certified between them with its lever arms; the closed-loop runs use the harness of
 ``test_governor`` (Pinocchio plant with 1 kg of unmodelled payload, the monitor on the
 plant's true state at every tick).
@@ -20,7 +20,7 @@ from erg import benchmark, scenes
 from erg.planner import PathPlanner, StallMonitor
 from safety_monitor import SafetyMonitor
 from test_governor import CFG as FIELD_ALONE
-from test_governor import Q_START, REACHED, ROBOT, SETTLED, Worker, _scene_of, _sphere, assert_safe
+from test_governor import Q_START, ROBOT, SETTLED, Worker, _scene_of, _sphere, assert_safe
 
 CFG = FIELD_ALONE.updated({"planner": {"enabled": True}})  # planning is off by default
 
@@ -64,7 +64,8 @@ def _plate(angle, r0, r1, height, half_thickness=0.02):
     pose = np.eye(4)
     pose[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
     pose[:3, 3] = [c * 0.5 * (r0 + r1), s * 0.5 * (r0 + r1), 0.5 * height]
-    return {"kind": "box", "name": "plate", "pose": pose, "half_extents": (0.5 * (r1 - r0), half_thickness, 0.5 * height),
+    half_extents = (0.5 * (r1 - r0), half_thickness, 0.5 * height)
+    return {"kind": "box", "name": "plate", "pose": pose, "half_extents": half_extents,
             "speed": 0.0, "exempt": (), "group": "obstacles"}
 
 
