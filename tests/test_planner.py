@@ -222,7 +222,8 @@ def test_blocked_straight_edge_gives_a_detour_to_follow():
     at its first waypoint, not at the target."""
     q_r, obstacles = fence()
     scene = _scene_of(obstacles)()
-    gov, alone = erg.Governor(ROBOT, scene, CFG), erg.Governor(ROBOT, scene, FIELD_ALONE)
+    now = CFG.updated({"planner": {"pickup_delay": 0.0}})  # taken up as soon as it is done
+    gov, alone = erg.Governor(ROBOT, scene, now), erg.Governor(ROBOT, scene, FIELD_ALONE)
     for g in (gov, alone):
         g.reset(Q_START)
         g.set_target(q_r)
@@ -235,6 +236,30 @@ def test_blocked_straight_edge_gives_a_detour_to_follow():
     # towards the waypoint, and not where the field alone goes
     step, waypoint = q_v - Q_START, detour.waypoints[detour.index] - Q_START
     assert step @ waypoint > 0.0 and not np.allclose(q_v, q_alone)
+
+
+def test_a_plan_is_taken_up_after_pickup_delay_and_replayable_runs_repeat():
+    """Not before ``pickup_delay`` of step time, even when the plan is long done; a
+    replayable detour (what ``erg simulate`` uses) takes it up exactly then, so two runs
+    give the same q_v, bit for bit."""
+    q_r, obstacles = fence()
+    delay, dt = 0.05, 1e-3
+    cfg = CFG.updated({"planner": {"pickup_delay": delay}})
+    runs = []
+    for _ in range(2):
+        gov = erg.Governor(ROBOT, _scene_of(obstacles)(), cfg)
+        gov.detour.replayable = True
+        gov.reset(Q_START)
+        gov.set_target(q_r)
+        gov.detour._thread.join()  # done long before it is due
+        states, q_vs = [], []
+        for _ in range(80):
+            q_vs.append(gov.step(Q_START, np.zeros(7), dt))
+            states.append(gov.detour.state)
+        runs.append(np.array(q_vs))
+        taken = states.index("following")
+        assert set(states[:taken]) == {"planning"} and taken == round(delay / dt) - 1, taken
+    np.testing.assert_array_equal(runs[0], runs[1])
 
 
 class _FieldAlone:
