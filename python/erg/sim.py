@@ -34,7 +34,7 @@ from .ik import _rotation_vector
 from .scenarios import Scenario
 
 __all__ = ["CLASSES", "DT", "MAX_TORQUE_RATE", "FrankaCommand", "SimResult", "TickLog", "control_loop",
-           "franka_command", "simulate"]
+           "franka_command", "scripted_motion", "simulate"]
 
 #: Control period, s (1 kHz).
 DT = 1e-3
@@ -221,6 +221,22 @@ class FrankaCommand:
         self.plant.step(self._last_sent + g)
 
 
+def scripted_motion(scenario: Scenario, scene, ids: list[int]) -> Callable[[float], None]:
+    """A function of the time ``t`` (s) that moves the scenario's scripted obstacles and
+    people in ``scene`` (``ids``: as in :func:`control_loop`) to where they are at ``t``."""
+    moving = [(oid, ob) for oid, ob in zip(ids, scenario.obstacles) if ob.motion is not None]
+    people = list(zip(scene.human_ids, scenario.humans))
+
+    def place(t: float) -> None:
+        for oid, ob in moving:
+            args = ob.scene_args(t)
+            scene.update(oid, **{name: args[name] for name in ob.motion.values})
+        for hid, person in people:
+            scene.update_human(hid, person.keypoints_at(t))
+
+    return place
+
+
 def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, log: TickLog,
                  progress: Callable[[int, int], None] | None = None, *,
                  deadline: Callable[[], bool] | None = None,
@@ -247,8 +263,7 @@ def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, 
             of obstacles and people that other threads have posted (``erg.franka.SceneFeed``).
     """
     robot = gov.robot
-    moving = [(oid, ob) for oid, ob in zip(ids, scenario.obstacles) if ob.motion is not None]
-    people = list(zip(scene.human_ids, scenario.humans))
+    place_scripted = scripted_motion(scenario, scene, ids)
     refs = list(scenario.references)
     n_ticks = log.capacity
     report_every = max(1, n_ticks // 100)
@@ -263,11 +278,7 @@ def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, 
                 gov.set_target(ref.q)
             else:
                 gov.set_target_pose(ref.pose)
-        for oid, ob in moving:
-            args = ob.scene_args(t)
-            scene.update(oid, **{name: args[name] for name in ob.motion.values})
-        for hid, person in people:
-            scene.update_human(hid, person.keypoints_at(t))
+        place_scripted(t)
         if feed is not None:
             feed(scene)
 
