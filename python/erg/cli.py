@@ -1,8 +1,9 @@
 """The ``erg`` command.
 
 ``erg simulate SCENARIO|FILE`` runs a scenario (``erg.sim``), prints a summary and
-writes ``metrics.json``, ``log.npz`` and the plots; ``erg run SCENARIO|FILE --robot-ip IP``
-does the same on a Franka Panda (``erg.franka``; ``--fake``: on ``erg.fake_franka``);
+writes ``metrics.json``, ``log.npz`` and the plots (``--view``: and ``replay.html``);
+``erg run SCENARIO|FILE --robot-ip IP`` does the same on a Franka Panda (``erg.franka``; ``--fake``: on ``erg.fake_franka``);
+``erg view DIR|LOG`` writes the 3-D replay of a saved run (``erg.replay``);
 ``erg scenarios`` lists the built-in scenarios; ``erg demo`` prints the Panda's gravity
 torques and a timing line.
 
@@ -146,9 +147,27 @@ def _simulate(args: argparse.Namespace) -> int:
         from .plots import save_plots
 
         written += save_plots(result, out)
+    if args.view:
+        from .replay import write_replay
+
+        written.append(write_replay(result, out / "replay.html"))
     print(_summary(result.metrics, wall))
     print(f"wrote {', '.join(p.name for p in written)} to {out}")
     return EXIT_VIOLATION if result.violations else 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    from .replay import write_replay
+
+    source = Path(args.source)
+    try:
+        out = Path(args.out) if args.out is not None else (source if source.is_dir() else source.parent) / "replay.html"
+        path = write_replay(source, out)
+    except (ValueError, OSError) as exc:
+        print(f"erg view: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"wrote {path}")
+    return 0
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -246,7 +265,15 @@ def main(argv: list[str] | None = None) -> int:
     simulate.add_argument("--franka", action="store_true",
                           help="command the plant as erg run commands a Franka: a zero first command, "
                           "the torque rate limited to 1000 N·m/s")
+    simulate.add_argument("--view", action="store_true", help="also write replay.html, an interactive 3-D replay")
     simulate.set_defaults(run=_simulate)
+
+    view = sub.add_parser("view", help="write replay.html, an interactive 3-D replay of a saved run",
+                          description="Make a self-contained HTML replay (offline, one file) of a run "
+                          "saved by erg simulate: its output folder or its log.npz.")
+    view.add_argument("source", metavar="DIR|LOG", help="an output folder of erg simulate, or its log.npz")
+    view.add_argument("--out", metavar="FILE", help="the HTML file (default: replay.html beside the log)")
+    view.set_defaults(run=_view)
 
     run = sub.add_parser(
         "run",

@@ -72,9 +72,9 @@ def _frames(t: np.ndarray, fps: float) -> np.ndarray:
     if not fps > 0:
         raise ValueError(f"fps must be > 0, got {fps}")
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
-    step = max(1, int(round(1.0 / (fps * dt))))
-    idx = np.arange(0, t.size, step)
-    return idx if idx[-1] == t.size - 1 else np.append(idx, t.size - 1)
+    # The tick nearest each 1/fps step (33 or 34 ticks apart at 30 fps and 1 kHz).
+    idx = np.unique(np.round(np.arange(0.0, t[-1] - t[0], 1.0 / fps) / dt).astype(np.int64))
+    return np.append(idx[idx < t.size - 1], t.size - 1)
 
 
 def _shape_params(shape: dict[str, Any]) -> dict[str, Any]:

@@ -131,8 +131,8 @@
   path.setAttribute('position', new THREE.Float32BufferAttribute([].concat.apply([], data.ee), 3));
   scene.add(new THREE.Line(path, new THREE.LineBasicMaterial({ color: 0xa040a0 })));
   var ee = new THREE.Mesh(new THREE.SphereBufferGeometry(0.018, 16, 12),
-    new THREE.MeshBasicMaterial({ color: 0xff00ff, depthTest: false }));
-  ee.renderOrder = 10;
+    new THREE.MeshBasicMaterial({ color: 0xff00ff, depthTest: false, transparent: true }));
+  ee.renderOrder = 10;  // transparent too: drawn after the translucent walls and ghost, on top
   scene.add(ee);
 
   var closestMaterial = new THREE.MeshBasicMaterial({ color: 0xff0000 });
@@ -221,7 +221,7 @@
   // #t=1.5 opens paused at that time, #frame=12 at that frame.
   var hash = /^#(t|frame)=([0-9.]+)$/.exec(window.location.hash);
   showFrame(hash === null ? 0 : hash[1] === 't' ? frameAt(parseFloat(hash[2])) : parseInt(hash[2], 10));
-  window.ergReplay = { data: data, showFrame: showFrame, play: setPlaying };
+  window.ergReplay = { data: data, camera: camera, showFrame: showFrame, play: setPlaying };
   document.body.dataset.status = 'ready';
   requestAnimationFrame(tick);
 })();
