@@ -224,6 +224,10 @@ def _run(args: argparse.Namespace) -> int:
         from .plots import save_plots
 
         written += save_plots(result, out)
+    if m["ticks"] and args.view:
+        from .replay import write_replay
+
+        written.append(write_replay(result, out / "replay.html"))
     if m["ticks"]:
         print(_summary(m, wall, "run on the arm"))
     rate = m["control_command_success_rate"]
@@ -295,6 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--ignore-realtime", action="store_true",
                      help="RealtimeConfig.kIgnore: run without a real-time kernel (a first try only)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    run.add_argument("--view", action="store_true", help="also write replay.html, an interactive 3-D replay")
     run.set_defaults(run=_run)
 
     scenarios = sub.add_parser("scenarios", help="list the built-in scenarios")
