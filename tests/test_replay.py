@@ -36,6 +36,13 @@ def page(run, tmp_path_factory):
     return replay.write_replay(run, tmp_path_factory.mktemp("replay") / "replay.html")
 
 
+@pytest.fixture(scope="module")
+def empty_page(tmp_path_factory):
+    """The replay of a run in an empty scene: no obstacle, no closest pair, no distance."""
+    result = simulate(load("reach").with_duration(0.1))
+    return replay.write_replay(result, tmp_path_factory.mktemp("replay") / "reach.html")
+
+
 def embedded(path) -> dict:
     html = path.read_text(encoding="utf-8")
     m = re.search(r'<script type="application/json" id="erg-replay-data">(.*?)</script>', html, re.S)
@@ -91,6 +98,14 @@ def test_person_moves_and_the_closest_pair_is_the_logged_distance(run, page):
     first, last = data["moving"][0][person[0]], data["moving"][-1][person[0]]
     key = "center" if "center" in first else "p0"
     assert np.linalg.norm(np.subtract(first[key], last[key])) > 0.01
+
+
+def test_empty_scene(empty_page):
+    data = embedded(empty_page)
+    assert data["obstacles"] == [] and data["moving_ids"] == []
+    assert all(c is None for c in data["closest"])
+    assert all(d is None for d in data["min_obstacle_distance"])  # inf in the log: null in JSON
+    assert all(d is not None for d in data["min_self_distance"])
 
 
 def test_a_14_s_run_stays_under_10_mb(run, tmp_path):
@@ -244,12 +259,18 @@ class Browser:
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian: apt-get install chromium)")
-def test_page_in_headless_chromium(run, page):
+def test_page_in_headless_chromium(run, page, empty_page):
     """The page loads with no console error; after moving the slider to two frames, the
     screenshot is not blank and the end-effector marker (magenta, drawn on top) is where
-    the page's camera projects the log's end-effector position."""
+    the page's camera projects the log's end-effector position. The page of an empty
+    scene loads and plays too."""
     browser = Browser()
     try:
+        browser.call("Page.navigate", session=True, url=empty_page.as_uri())
+        browser.wait_event("Page.loadEventFired")
+        assert browser.evaluate("ergReplay.play(true); document.body.dataset.status") == "ready"
+        assert browser.errors() == []
+        browser.events.clear()
         browser.call("Page.navigate", session=True, url=page.as_uri())
         browser.wait_event("Page.loadEventFired")
         assert browser.evaluate("document.body.dataset.status") == "ready"

@@ -9,7 +9,7 @@ as a segment coloured by its distance; a timeline slider with play/pause and spe
 per frame the time, Δ, the class that limited Δ and the minimum distances.
 
 The run is subsampled to ``fps`` frames per simulated second (30 by default: the
-display rate, and about 1.5 MB for a 14 s run of the benchmark scene, most of it
+display rate: 421 frames and 1.8 MB for the 14 s ``obstacles`` run, 0.85 MB of it
 three.js).
 
 Why three.js, embedded: the page needs a text panel, a coloured closest-pair segment
@@ -79,9 +79,11 @@ def _frames(t: np.ndarray, fps: float) -> np.ndarray:
 
 def _shape_params(shape: dict[str, Any]) -> dict[str, Any]:
     """The geometric keys of a robot shape or scene obstacle, JSON-ready."""
-    keep = ("kind", "radius", "p0", "p1", "center", "pose", "half_extents", "normal", "offset")
-    return {k: np.round(np.asarray(shape[k], dtype=float), DECIMALS).tolist() if k != "kind" else shape[k]
-            for k in keep if k in shape}
+    out = {"kind": shape["kind"]}
+    for key in ("radius", "p0", "p1", "center", "pose", "half_extents", "normal", "offset"):
+        if key in shape:
+            out[key] = np.round(np.asarray(shape[key], dtype=float), DECIMALS).tolist()
+    return out
 
 
 def replay_data(scenario, log: dict[str, np.ndarray], fps: float = 30.0) -> dict[str, Any]:
@@ -93,7 +95,7 @@ def replay_data(scenario, log: dict[str, np.ndarray], fps: float = 30.0) -> dict
     place = scripted_motion(scenario, scene, ids)
     idx = _frames(log["t"], fps)
     shapes = robot.shapes
-    links = sorted({s["frame"] for s in shapes}, key=[s["frame"] for s in shapes].index)
+    links = list(dict.fromkeys(s["frame"] for s in shapes))  # the frames that carry a shape
 
     # What moves: the scripted obstacles and every shape of every person.
     moving = {oid for oid, ob in zip(ids, scenario.obstacles) if ob.motion is not None}
