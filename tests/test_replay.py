@@ -298,7 +298,8 @@ def test_page_in_headless_chromium(run, page, empty_page):
             magenta = (img[..., 0] > 0.85) & (img[..., 1] < 0.3) & (img[..., 2] > 0.85)
             for panel in ("hud", "legend"):  # the legend has a magenta swatch
                 left, top, right, bottom = browser.evaluate(
-                    f"var r = document.getElementById('{panel}').getBoundingClientRect(); [r.left, r.top, r.right, r.bottom]")
+                    f"var r = document.getElementById('{panel}').getBoundingClientRect();"
+                    " [r.left, r.top, r.right, r.bottom]")
                 magenta[int(top):int(np.ceil(bottom)) + 1, int(left):int(np.ceil(right)) + 1] = False
             assert magenta.sum() > 20, "the end-effector marker is drawn"
             rows, cols = np.nonzero(magenta)

@@ -2,7 +2,8 @@
 
 ``erg simulate SCENARIO|FILE`` runs a scenario (``erg.sim``), prints a summary and
 writes ``metrics.json``, ``log.npz`` and the plots (``--view``: and ``replay.html``);
-``erg run SCENARIO|FILE --robot-ip IP`` does the same on a Franka Panda (``erg.franka``; ``--fake``: on ``erg.fake_franka``);
+``erg run SCENARIO|FILE --robot-ip IP`` does the same on a Franka Panda (``erg.franka``;
+``--fake``: on ``erg.fake_franka``);
 ``erg view DIR|LOG`` writes the 3-D replay of a saved run (``erg.replay``);
 ``erg scenarios`` lists the built-in scenarios; ``erg demo`` prints the Panda's gravity
 torques and a timing line.

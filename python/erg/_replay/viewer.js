@@ -112,7 +112,9 @@
     });
   }
   var arm = makeArm(new THREE.MeshLambertMaterial({ color: 0x4a78c2 }));
-  var ghost = makeArm(new THREE.MeshLambertMaterial({ color: 0x9fd0ff, transparent: true, opacity: 0.35, depthWrite: false }));
+  // The ghost is pushed back in depth: where q_v = q the arm hides it instead of flickering through it.
+  var ghost = makeArm(new THREE.MeshLambertMaterial({ color: 0x9fd0ff, transparent: true, opacity: 0.35, depthWrite: false,
+    polygonOffset: true, polygonOffsetFactor: 2, polygonOffsetUnits: 2 }));
 
   var materials = {
     obstacles: new THREE.MeshLambertMaterial({ color: 0x888888, transparent: true, opacity: 0.7 }),
