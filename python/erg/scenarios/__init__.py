@@ -16,7 +16,8 @@ Schema (every table optional unless marked *required*)::
     [config]                        # overrides of erg.Config, any of its tables
     torque = { kappa = 0.3 }        # (or [config.torque] kappa = 0.3)
 
-    [plant]                         # the simulated arm (erg.plant.Plant); default ideal
+    [plant]                         # the simulated arm (erg.plant.panda); default ideal
+    engine = "pinocchio"            # or "mujoco": MuJoCo computes the arm's dynamics
     payload_mass = 0.5              # kg the controller does not know about, on the TCP
     payload_com = [0, 0, 0.05]      # m, in the TCP frame
     mass_scale = 1.0                # factor on every link mass and inertia
@@ -27,6 +28,7 @@ Schema (every table optional unless marked *required*)::
     delay_ticks = 1                 # measurement delay, control ticks
     substeps = 1                    # plant integration sub-steps per tick
     seed = 0                        # noise seed
+    armature = 0.0                  # kg·m², rotor inertia per joint, scalar or one per joint
 
     [initial]
     q = [0, -0.785, 0, -2.356, 0, 1.571, 0.785]   # rad, inside the joint ranges
@@ -353,7 +355,7 @@ class Scenario:
         duration: simulated time, s.
         robot: robot name ("panda").
         config: the governor's configuration (defaults with the file's overrides).
-        plant: keyword arguments of ``erg.plant.Plant.panda``.
+        plant: keyword arguments of ``erg.plant.panda`` (``engine`` and the plant's).
         initial_q: (nq,) start configuration, rad (dq = 0).
         obstacles: the scene, in the order the obstacles are added.
         references: the targets, by increasing time.
@@ -386,10 +388,11 @@ class Scenario:
         return panda()
 
     def build_plant(self):
-        """The simulated arm, a new ``erg.plant.Plant`` at 1 kHz with the file's mismatch."""
-        from ..plant import Plant  # here, not at the top: Pinocchio takes ~0.5 s to import
+        """The simulated arm, a new ``erg.plant.panda`` of the file's engine at 1 kHz with
+        its mismatch."""
+        from .. import plant  # here, not at the top: Pinocchio takes ~0.5 s to import
 
-        return Plant.panda(**self.plant)
+        return plant.panda(**self.plant)
 
     def build_scene(self):
         """A new ``erg.Scene`` with the obstacles, then the people (their ids:
@@ -410,7 +413,7 @@ _SECTIONS = ("scenario", "config", "plant", "initial", "obstacles", "humans", "r
 _SCENARIO_KEYS = ("name", "description", "duration", "robot", "scene")
 _PLANT_KEYS = (
     "payload_mass", "payload_com", "mass_scale", "viscous", "coulomb",
-    "noise_q", "noise_dq", "delay_ticks", "substeps", "seed",
+    "noise_q", "noise_dq", "delay_ticks", "substeps", "seed", "engine", "armature",
 )
 _OBSTACLE_KEYS = ("kind", "name", "speed", "exempt", "motion")
 
@@ -505,12 +508,12 @@ def _reference(x: Any, field: str, nq: int, duration: float) -> Reference:
 
 
 def _plant(x: Any) -> dict[str, Any]:
-    """The [plant] table as Plant keyword arguments; Plant validates the values."""
-    from ..plant import Plant  # see Scenario.build_plant
+    """The [plant] table as ``erg.plant.panda`` keyword arguments; the plant validates the values."""
+    from .. import plant  # see Scenario.build_plant
 
     kwargs = dict(_table(x, "plant", _PLANT_KEYS))
     try:
-        Plant.panda(**kwargs)
+        plant.panda(**kwargs)
     except ValueError as exc:
         raise ValueError(f"scenario plant.{exc}") from None
     return kwargs

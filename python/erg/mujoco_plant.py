@@ -1,0 +1,319 @@
+"""The simulated arm on a second, independent physics engine: MuJoCo.
+
+``erg.plant.Plant`` (Pinocchio) and :class:`MujocoPlant` read the same URDF and take the
+same mismatch options; ``[plant] engine = "mujoco"`` in a scenario selects this one. Its
+rigid-body dynamics (MuJoCo's own URDF reader, composite-rigid-body mass matrix and
+recursive Newton-Euler bias), its friction model and its integrator are MuJoCo's, so a
+run that is safe on both engines does not owe its safety to one engine's arithmetic.
+
+At load, MuJoCo's mass matrix and gravity torques are checked against erg's own model
+(``erg.Robot``, Rust) of the same URDF at a few configurations, before any mismatch is
+applied: a URDF that the two read differently (an inertia frame, a fused body, a locked
+joint) raises instead of simulating some other arm. On the Panda they agree to ~1e-15
+(M) and ~1e-14 N·m (g).
+
+Model (MuJoCo's, set up to match ``Plant``'s where they map):
+
+* The fingers (``locked_joints``) are welded at their position, the joint removed.
+* No contacts and no joint stops: the plant moves wherever the torques take it; the
+  metrics judge collisions and joint ranges. The URDF's joint damping and friction are
+  replaced by the arguments, as in ``Plant``.
+* Viscous friction is MuJoCo's joint damping, Coulomb friction its ``frictionloss``:
+  dry friction solved by the constraint solver (with stiction, as stiff as MuJoCo
+  allows), not ``Plant``'s tanh-smoothed one — a deliberately different model of the
+  same effect.
+* The torque is applied each tick as ``qfrc_applied``, held over ``substeps`` MuJoCo
+  steps of ``dt / substeps``.
+* Integrator: MuJoCo's ``Euler``, which is semi-implicit (velocity first, then position
+  from the new velocity) — the scheme of ``Plant`` and of the DSM's prediction
+  (docs/method.md §7.1), so that for an ideal plant the two engines differ only by their
+  dynamics, and the frictionless arm's energy stays bounded — and implicit in joint
+  damping, so viscous friction is stable at any value (frictionloss is implicit through
+  the solver). RK4 is neither; ``implicitfast`` adds implicit Coriolis terms that 1 kHz
+  does not need.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ._core import Robot
+from .plant import _PANDA_LOCKED, _PANDA_URDF, SimulatedArm, _check_options, _payload, _per_joint
+from .robots import example_robot_data_dir
+
+__all__ = ["AGREEMENT_TOLERANCE", "MujocoPlant"]
+
+#: Relative tolerance of the load-time check: max |M_mujoco − M_erg| <= tol · max |M_erg|,
+#: and the same for g. The Panda agrees to ~1e-14 relative; a misread inertia does not.
+AGREEMENT_TOLERANCE = 1e-9
+
+# Name of the body that carries the payload, a child of ``payload_frame``'s body.
+_PAYLOAD_BODY = "erg_payload"
+
+
+class MujocoPlant(SimulatedArm):
+    """MuJoCo forward dynamics of an arm, with model mismatch, friction, torque
+    saturation, measurement noise and delay: read and commanded as ``erg.plant.Plant``.
+
+    Args:
+        urdf: path of the URDF.
+        locked_joints: {joint name: position} of 1-DoF joints welded at that position.
+        payload_frame: the link (MuJoCo body) carrying the payload (required if
+            ``payload_mass`` > 0).
+        payload_mass, payload_com, payload_inertia, mass_scale, viscous, coulomb, substeps,
+        dt, seed, noise_q, noise_dq, delay_ticks, armature: as in ``erg.plant.Plant``.
+
+    Attributes:
+        model, data: the MuJoCo model (with the mismatch) and its data.
+        agreement: {"mass_matrix", "gravity"}: the largest relative disagreement with
+            erg's model found by the load-time check.
+
+    Raises:
+        ValueError: on any invalid argument, unknown joint or link, a joint that is not
+            1-DoF, or a URDF whose dynamics MuJoCo and erg read differently.
+    """
+
+    def __init__(
+        self,
+        urdf,
+        locked_joints: dict[str, float] | None = None,
+        *,
+        payload_frame: str | None = None,
+        payload_mass: float = 0.0,
+        payload_com=(0.0, 0.0, 0.0),
+        payload_inertia=None,
+        mass_scale: float = 1.0,
+        viscous=0.0,
+        coulomb=0.0,
+        substeps: int = 1,
+        dt: float = 1e-3,
+        seed: int | None = None,
+        noise_q=0.0,
+        noise_dq=0.0,
+        delay_ticks: int = 0,
+        armature=0.0,
+    ):
+        _check_options(mass_scale, substeps, dt, delay_ticks)
+        locked = dict(locked_joints or {})
+        spec = _load_spec(urdf, locked)
+        try:
+            nominal = spec.compile()
+        except ValueError as exc:
+            raise ValueError(f"MuJoCo cannot compile {urdf}: {exc}") from None
+        types = set(nominal.jnt_type.tolist())
+        if not types <= {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}:
+            raise ValueError("MujocoPlant supports only 1-DoF joints (hinge or slide)")
+        self.agreement = _check_against_erg(nominal, Robot.from_urdf(Path(urdf), locked_joints=locked or None))
+
+        if mass_scale != 1.0:
+            for body in spec.bodies[1:]:  # not the world
+                body.mass *= mass_scale
+                body.inertia = np.asarray(body.inertia) * mass_scale
+        if payload_mass != 0.0:
+            _add_payload(spec, payload_frame, payload_mass, payload_com, payload_inertia)
+        try:
+            self.model = spec.compile()
+        except ValueError as exc:  # the only new element is the payload
+            raise ValueError(f"payload_inertia is not one MuJoCo accepts (principal moments "
+                             f"A + B >= C): {exc}") from None
+        self.data = mujoco.MjData(self.model)
+        self._energy_data = mujoco.MjData(self.model)  # energy() must not touch the stepped data
+
+        m = self.model
+        self._setup([m.joint(i).name for i in range(m.njnt)], m.jnt_actfrcrange[:, 1], dt=dt,
+                    substeps=substeps, seed=seed, viscous=viscous, coulomb=coulomb, noise_q=noise_q,
+                    noise_dq=noise_dq, delay_ticks=delay_ticks)
+        m.opt.timestep = self.dt / self.substeps
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+        m.dof_damping[:] = self.viscous
+        m.dof_frictionloss[:] = self.coulomb
+        # MuJoCo's default friction softness (time constant 0.02 s, impedance 0.9–0.95)
+        # lets a Panda held by 100 N·m of friction creep at 0.17 rad/s; the stiffest
+        # stable setting (a time constant of two steps, impedance 0.99) creeps at
+        # 1.6 mrad/s, as Plant's tanh model does (2.2 mrad/s).
+        m.dof_solref[:] = (2.0 * m.opt.timestep, 1.0)
+        m.dof_solimp[:, :2] = 0.99
+        m.dof_armature[:] = _per_joint(armature, self.nq, "armature")
+        m.jnt_stiffness[:] = 0.0
+        self.reset(np.zeros(self.nq))
+
+    @classmethod
+    def panda(cls, **kwargs) -> "MujocoPlant":
+        """The Franka Emika Panda (fingers locked at 0, payload on "panda_hand_tcp"),
+        from the URDF ``erg.panda()`` and ``erg.plant.Plant.panda()`` use.
+
+        Args:
+            **kwargs: any keyword argument of :class:`MujocoPlant`.
+        """
+        kwargs.setdefault("payload_frame", "panda_hand_tcp")
+        return cls(example_robot_data_dir() / _PANDA_URDF, _PANDA_LOCKED, **kwargs)
+
+    def reset(self, q, dq=None) -> None:
+        """As ``erg.plant.Plant.reset``; MuJoCo's data (solver warm start included) too,
+        so that a run repeats bit for bit."""
+        super().reset(q, dq)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self._q
+        self.data.qvel[:] = self._dq
+
+    def _advance(self, tau: np.ndarray) -> None:
+        m, d = self.model, self.data
+        d.qfrc_applied[:] = tau
+        for _ in range(self.substeps):
+            mujoco.mj_step(m, d)
+        self._q, self._dq = d.qpos.copy(), d.qvel.copy()
+
+    def energy(self) -> float:
+        """Total mechanical energy of the true state (kinetic, rotors included, + gravity potential), J."""
+        m, d = self.model, self._energy_data
+        d.qpos[:], d.qvel[:] = self._q, self._dq
+        mujoco.mj_forward(m, d)
+        m_dq = np.zeros(m.nv)
+        mujoco.mj_mulM(m, d, m_dq, d.qvel)  # M q̇, the rotors' armature included
+        # The bodies fixed to the world (the base link) carry no energy, as in Pinocchio.
+        moving = m.body_weldid != 0
+        return float(0.5 * d.qvel @ m_dq - m.body_mass[moving] @ (d.xipos[moving] @ m.opt.gravity))
+
+
+def _load_spec(urdf, locked: dict[str, float]) -> mujoco.MjSpec:
+    """The URDF as a MuJoCo spec, inertias as written, ``locked`` joints welded."""
+    path = Path(urdf)
+    if not path.is_file():
+        raise ValueError(f"URDF file not found: {path}")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:
+        raise ValueError(f"MuJoCo cannot read {path}: {exc}") from None
+    # Every link its own body with its URDF inertial (no fusing, no inertia from the
+    # geometry, no balancing): the model erg reads. Meshes are visual only here.
+    spec.compiler.fusestatic = False
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.compiler.balanceinertia = False
+    spec.compiler.discardvisual = True
+    for body in spec.bodies:
+        full = np.asarray(body.fullinertia, dtype=np.float64)
+        if not np.isnan(full[0]):
+            body.inertia, body.iquat = _principal_axes(np.array(
+                [[full[0], full[3], full[4]], [full[3], full[1], full[5]], [full[4], full[5], full[2]]]))
+            body.fullinertia = [np.nan, 0.0, 0.0, 0.0, 0.0, 0.0]  # unset: the diagonal form holds
+    joints = {joint.name: (joint, body) for body in spec.bodies for joint in body.joints}
+    unknown = [name for name in locked if name not in joints]
+    if unknown:
+        raise ValueError(f"unknown locked joints: {unknown}")
+    # URDF mimic joints become equality constraints, which must go with their joints.
+    for eq in list(spec.equalities):
+        if eq.type == mujoco.mjtEq.mjEQ_JOINT and {eq.name1, eq.name2} & set(locked):
+            _delete(spec, eq)
+    for name, value in locked.items():
+        _weld(spec, *joints[name], float(value))
+    return spec
+
+
+def _delete(spec: mujoco.MjSpec, element) -> None:
+    """Remove ``element`` from ``spec``: ``MjSpec.delete`` in MuJoCo 4, the element's own
+    ``delete`` in MuJoCo 3."""
+    if hasattr(spec, "delete"):
+        spec.delete(element)
+    else:
+        element.delete()
+
+
+def _weld(spec: mujoco.MjSpec, joint, body, value: float) -> None:
+    """Remove ``joint`` (hinge or slide) of ``body``, the body moved to where ``value`` puts it."""
+    axis = np.asarray(joint.axis, dtype=np.float64)
+    axis = axis / np.linalg.norm(axis)
+    quat = np.asarray(body.quat, dtype=np.float64)
+    if joint.type == mujoco.mjtJoint.mjJNT_SLIDE:
+        shift = axis * value
+    elif joint.type == mujoco.mjtJoint.mjJNT_HINGE:
+        # A rotation by ``value`` about the axis through the joint's position p: the
+        # body frame turns by R and moves by p − R p (in body coordinates).
+        turn = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(turn, axis, value)
+        p, rp = np.asarray(joint.pos, dtype=np.float64), np.zeros(3)
+        mujoco.mju_rotVecQuat(rp, p, turn)
+        shift = p - rp
+        new_quat = np.zeros(4)
+        mujoco.mju_mulQuat(new_quat, quat, turn)
+        body.quat = new_quat
+    else:
+        raise ValueError(f"locked joint {joint.name!r} is not a 1-DoF joint")
+    moved = np.zeros(3)
+    mujoco.mju_rotVecQuat(moved, shift, quat)
+    body.pos = np.asarray(body.pos) + moved
+    _delete(spec, joint)
+
+
+def _add_payload(spec: mujoco.MjSpec, frame_name, mass, com, inertia) -> None:
+    """The payload as a body welded to ``frame_name``'s; MuJoCo composes the inertias."""
+    body = next((b for b in spec.bodies if b.name == frame_name), None)
+    if not isinstance(frame_name, str) or body is None:
+        raise ValueError(f"payload_frame must name a link of the model, got {frame_name!r}")
+    com, inertia = _payload(mass, com, inertia)
+    moments, iquat = _principal_axes(inertia)
+    body.add_body(name=_PAYLOAD_BODY, pos=com, mass=float(mass), explicitinertial=True, ipos=np.zeros(3),
+                  iquat=iquat, inertia=moments)
+
+
+def _principal_axes(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A symmetric (3, 3) inertia as MuJoCo stores one: principal moments (3,) and the
+    quaternion (4,) of the principal axes. Done here, to rounding, because MuJoCo 3's own
+    decomposition (of a URDF's or ``fullinertia``'s full inertia) loses up to 7e-7 of the
+    Panda's link 1, and because a point mass (or rod) has zero moments, which a full
+    inertia may not have but a diagonal one may."""
+    moments, axes = np.linalg.eigh(inertia)
+    if np.linalg.det(axes) < 0.0:
+        axes[:, 0] = -axes[:, 0]
+    iquat = np.zeros(4)
+    mujoco.mju_mat2Quat(iquat, axes.flatten())
+    return np.maximum(moments, 0.0), iquat
+
+
+def mass_matrix(model: mujoco.MjModel, data: mujoco.MjData, q) -> np.ndarray:
+    """MuJoCo's joint-space mass matrix M(q) (nv, nv), armature included; ``data`` is overwritten."""
+    data.qpos[:], data.qvel[:] = q, 0.0
+    mujoco.mj_forward(model, data)
+    # Column by column with mj_mulM: its signature is the same in MuJoCo 3 and 4
+    # (mj_fullM's is not).
+    out, unit, col = np.zeros((model.nv, model.nv)), np.zeros(model.nv), np.zeros(model.nv)
+    for i in range(model.nv):
+        unit[:] = 0.0
+        unit[i] = 1.0
+        mujoco.mj_mulM(model, data, col, unit)
+        out[:, i] = col
+    return out
+
+
+def gravity(model: mujoco.MjModel, data: mujoco.MjData, q) -> np.ndarray:
+    """MuJoCo's gravity torques g(q) (nv,): the bias force at rest; ``data`` is overwritten."""
+    data.qpos[:], data.qvel[:] = q, 0.0
+    mujoco.mj_forward(model, data)
+    return data.qfrc_bias.copy()
+
+
+def _check_against_erg(model: mujoco.MjModel, robot: Robot) -> dict[str, float]:
+    """The largest relative disagreement of M(q) and g(q) with erg's ``robot`` at the
+    middle of the joint ranges and four seeded random configurations; ValueError beyond
+    :data:`AGREEMENT_TOLERANCE`."""
+    names = [model.joint(i).name for i in range(model.njnt)]
+    if names != list(robot.joint_names):
+        raise ValueError(f"MuJoCo's joints {names} are not erg's {list(robot.joint_names)}")
+    data = mujoco.MjData(model)
+    q_min, q_max = np.asarray(robot.q_min), np.asarray(robot.q_max)
+    rng = np.random.default_rng(0)
+    worst = {"mass_matrix": 0.0, "gravity": 0.0}
+    for q in [0.5 * (q_min + q_max)] + [rng.uniform(q_min, q_max) for _ in range(4)]:
+        M_erg, g_erg = np.asarray(robot.mass_matrix(q)), np.asarray(robot.gravity(q))
+        dM = np.abs(mass_matrix(model, data, q) - M_erg).max() / np.abs(M_erg).max()
+        dg = np.abs(gravity(model, data, q) - g_erg).max() / max(np.abs(g_erg).max(), 1.0)
+        worst["mass_matrix"], worst["gravity"] = max(worst["mass_matrix"], dM), max(worst["gravity"], dg)
+        if dM > AGREEMENT_TOLERANCE or dg > AGREEMENT_TOLERANCE:
+            raise ValueError(
+                f"MuJoCo's and erg's dynamics of this URDF disagree at q = {np.round(q, 4).tolist()}: "
+                f"relative |ΔM| = {dM:.2e}, |Δg| = {dg:.2e} (tolerance {AGREEMENT_TOLERANCE:g})"
+            )
+    return worst
