@@ -9,8 +9,9 @@ Each control tick of ``DT`` = 1 ms, at time ``t = k·DT``:
 3. the controller reads the measured state (noisy, delayed: ``Plant.measure``) and runs
    ``gov.step`` then ``gov.torque`` — the timed part, what a real 1 kHz loop pays;
 4. the true state at ``t`` is logged with the commanded torque, and the plant
-   (``erg.plant.Plant``, Pinocchio, with the scenario's model mismatch) advances one
-   tick under it, clipped to the actuator limits.
+   (``erg.plant.panda``: Pinocchio, or MuJoCo with ``[plant] engine = "mujoco"``, with
+   the scenario's model mismatch) advances one tick under it, clipped to the actuator
+   limits.
 
 The metrics judge the true state and the commanded torque against the hard limits
 (not the governor's δ margins): a violation is a strict exceedance. Distances are erg's
