@@ -77,6 +77,20 @@ def test_mass_scale_scales_gravity():
     np.testing.assert_allclose(np.triu(M), 1.2 * np.triu(M0), rtol=1e-12, atol=1e-14)
 
 
+def test_armature_adds_rotor_inertia():
+    armature = np.array([0.1, 0.1, 0.1, 0.1, 0.02, 0.02, 0.02])
+    geared, nominal = Plant.panda(armature=armature), Plant.panda()
+    q, dq, tau = np.array([0.3, -0.5, 0.2, -2.0, 0.4, 1.8, -0.3]), np.linspace(-1, 1, 7), np.full(7, 2.0)
+    M = pin.crba(geared.model, geared.data, q)
+    np.testing.assert_allclose(np.triu(M), np.triu(pin.crba(nominal.model, nominal.data, q) + np.diag(armature)),
+                               rtol=0, atol=1e-14)
+    # The step's dynamics carry it: (M + diag(armature)) q̈ = τ − C q̇ − g.
+    geared.reset(q, dq)
+    geared.step(tau)
+    ddq = np.linalg.solve(np.triu(M) + np.triu(M, 1).T, tau - pin.nonLinearEffects(nominal.model, nominal.data, q, dq))
+    np.testing.assert_allclose(geared.state[1], dq + 1e-3 * ddq, rtol=0, atol=1e-12)
+
+
 def test_torque_clipping():
     plant = Plant.panda()
     plant.reset(HOME)
@@ -184,6 +198,7 @@ def test_pd_plus_gravity_converges(robot):
     [
         (dict(viscous=-1.0), "viscous"),
         (dict(coulomb=[1.0, 2.0]), "coulomb"),
+        (dict(armature=-0.1), "armature"),
         (dict(substeps=0), "substeps"),
         (dict(dt=0.0), "dt"),
         (dict(delay_ticks=-1), "delay_ticks"),
