@@ -27,6 +27,7 @@ def test_simulate_writes_metrics_log_and_plots(tmp_path):
     assert {p.name for p in out.iterdir()} == {"metrics.json", "log.npz"} | {f"{p}.png" for p in PLOTS}
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["violations"] == 0 and metrics["ticks"] == 1000
+    assert metrics["engine"] == "pinocchio"
     # The summary table and the progress bar.
     assert "worst margin" in r.stdout and "joint_speed" in r.stdout and "step time" in r.stdout
     assert "100%" in r.stderr
@@ -80,6 +81,7 @@ def test_violation_exits_1(tmp_path):
         (("simulate", "reach", "--duration", "-1"), "duration must be > 0"),
         (("simulate", "reach", "--duration", "soon"), "invalid float value"),
         (("simulate",), "the following arguments are required"),
+        (("simulate", "reach", "--engine", "bullet"), "engine must be one of 'pinocchio', 'mujoco', got 'bullet'"),
     ],
 )
 def test_bad_input_exits_2(args, message):

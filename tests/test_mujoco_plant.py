@@ -5,6 +5,9 @@ options against the Pinocchio plant's, and a governed run on it against the inde
 safety monitor."""
 
 import dataclasses
+import json
+import subprocess
+import sys
 import tomllib
 
 import numpy as np
@@ -220,3 +223,12 @@ def test_governed_reach_on_mujoco_is_safe_and_progresses():
     # friction models (tanh-smoothed vs MuJoCo's frictionloss) here, ~1 mrad.
     pin_run = simulate(dataclasses.replace(sc, plant={**sc.plant, "engine": "pinocchio"}))
     assert np.abs(pin_run.log["q"] - log["q"]).max() < 5e-3
+
+
+@needs_mujoco
+def test_cli_engine_option(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "erg", "simulate", "reach", "--engine", "mujoco", "--duration", "0.3",
+                        "--no-plots", "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["engine"] == "mujoco" and metrics["violations"] == 0

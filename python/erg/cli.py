@@ -14,6 +14,7 @@ the arm stopped early (an error, Ctrl-C, not confirmed) or could not start.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -133,7 +134,10 @@ def _simulate(args: argparse.Namespace) -> int:
         scenario = load(args.scenario)
         if args.duration is not None:
             scenario = scenario.with_duration(args.duration)
-    except ValueError as exc:
+        if args.engine is not None:
+            scenario = dataclasses.replace(scenario, plant={**scenario.plant, "engine": args.engine})
+            scenario.build_plant()  # an unknown engine, or mujoco not installed, is bad input
+    except (ValueError, ImportError) as exc:
         print(f"erg simulate: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     out = Path(args.out) if args.out is not None else Path("erg-out") / scenario.name
@@ -243,6 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     simulate.add_argument("--out", metavar="DIR", help="output folder (default: erg-out/<scenario name>)")
     simulate.add_argument("--duration", metavar="S", type=float, help="simulated time, s (default: the scenario's)")
     simulate.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    simulate.add_argument("--engine", metavar="NAME",
+                          help="the plant's physics engine, pinocchio or mujoco (default: the scenario's)")
     simulate.add_argument("--franka", action="store_true",
                           help="command the plant as erg run commands a Franka: a zero first command, "
                           "the torque rate limited to 1000 N·m/s")

@@ -423,6 +423,7 @@ def _metrics(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str,
     return {
         "scenario": scenario.name,
         "source": str(scenario.source),
+        "engine": scenario.plant.get("engine", "pinocchio"),
         "duration": scenario.duration,
         "ticks": int(t.size),
         "classes": classes,
