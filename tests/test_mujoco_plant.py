@@ -196,6 +196,12 @@ def _reach_data():
         return tomllib.load(f)
 
 
+@pytest.mark.skipif(mujoco is not None, reason="mujoco is installed")
+def test_missing_mujoco_says_how_to_install():
+    with pytest.raises(ImportError, match=r"pip install erg\[mujoco\]"):
+        erg_plant.panda(engine="mujoco")
+
+
 def test_bad_engine_raises_naming_it():
     with pytest.raises(ValueError, match="engine must be one of 'pinocchio', 'mujoco', got 'bullet'"):
         erg_plant.panda(engine="bullet")

@@ -320,7 +320,9 @@ def panda(engine: str = "pinocchio", **kwargs) -> SimulatedArm:
     if engine == "pinocchio":
         return Plant.panda(**kwargs)
     if engine == "mujoco":
-        from .mujoco_plant import MujocoPlant  # optional dependency
-
+        try:
+            from .mujoco_plant import MujocoPlant  # optional dependency
+        except ImportError as exc:
+            raise ImportError(f"engine 'mujoco' needs the mujoco package (pip install erg[mujoco]): {exc}") from None
         return MujocoPlant.panda(**kwargs)
     raise ValueError(f"engine must be one of {', '.join(map(repr, ENGINES))}, got {engine!r}")
