@@ -41,6 +41,13 @@ def test_every_builtin_is_tested():
         assert scenarios.load(name).duration == row["duration"], name
 
 
+def test_every_builtin_measures_one_tick_late():
+    # The PD+g loop must be stable with a late measurement everywhere, joint 2 = 0 included
+    # (walls, pose): every built-in's plant delays it.
+    late = {name: scenarios.load(name).plant.get("delay_ticks", 0) for name in scenarios.builtin()}
+    assert all(d >= 1 for d in late.values()), late
+
+
 @pytest.fixture(params=sorted(README))
 def run(request):
     return scenario_runs.run(request.param)
