@@ -48,10 +48,13 @@ constraint, it never brings ``q_v`` closer to any obstacle, human, other link or
 within their influence margins, and it vanishes where the attraction does, so it creates no
 equilibrium of its own.
 
-One evaluation makes one call into the Rust core, ``robot.near_pairs`` with unbounded margins:
-every pair (class, distance, gradient) in the core's fixed pair order, which is how the pairs
-are matched to their margins at the target; the work on them is vectorized (no Python loop
-over pairs).
+One evaluation is one call into the Rust core (``erg._core.NavigationField.evaluate``): the
+distances of every pair at ``q_v``, in the core's fixed pair order (which is how the pairs are
+matched to their margins at the target), and the field computed on them without allocating.
+The margins are computed here, in :meth:`NavigationField.set_target`, and handed to the core
+once per target. The same field in numpy (``evaluate(..., reference=True)``, one
+``robot.near_pairs`` call with unbounded margins, vectorized over the pairs) is the reference
+the core is tested against, and what a robot that is not an ``erg._core.Robot`` gets.
 """
 
 from __future__ import annotations
@@ -62,6 +65,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
 from ._core import PAIR_CLASSES
 from .config import Config
 
@@ -281,6 +285,10 @@ class NavigationField:
         self._zeta = np.array([t.zeta for t in tables])
         self._delta = np.array([t.delta for t in tables])
         self._eye = np.eye(robot.nq)
+        # The per-tick evaluation in the core; None for a stand-in robot (tests), which
+        # gets the reference.
+        self._core = (_core.NavigationField(robot, self.eta, self.delta_q, self.gain, self.growth)
+                      if isinstance(robot, _core.Robot) else None)
         self._target: np.ndarray | None = None
         self._layout: int | None = None
         self.target_admissible = False
@@ -319,19 +327,35 @@ class NavigationField:
         self.target_admissible = bool(clear[cls != _HUMANS].all() and (low >= dq).all() and (high >= dq).all())
         self._target = np.array(q_r, dtype=np.float64)
         self._layout = self._scene_layout()
+        if self._core is not None:
+            self._core.set_margins(self._target, self._layout, self._pair_zeta, zeta_c, delta_c,
+                                   self._pair_grows, self._pair_held, self._zeta_low, self._zeta_high)
 
     # -- the field -----------------------------------------------------------------------
 
-    def evaluate(self, q_v: np.ndarray, q_r: np.ndarray) -> FieldValue:
+    def evaluate(self, q_v: np.ndarray, q_r: np.ndarray, *, reference: bool = False) -> FieldValue:
         """ρ at ``q_v`` towards ``q_r``.
 
         Args:
             q_v: (nq,) applied reference, rad (float64, finite: not checked here).
             q_r: (nq,) target, rad.
+            reference: compute it in numpy instead of the core (the same field, to
+                within rounding: the core is tested against it).
 
         Returns:
             The field and its parts.
         """
+        if self._core is None or reference:
+            return self._evaluate_reference(q_v, q_r)
+        value = self._core.evaluate(q_v, q_r, self.scene)
+        if value is None:  # a new target, or the scene's layout or pairs changed
+            self.set_target(q_r)
+            value = self._core.evaluate(q_v, q_r, self.scene)
+            if value is None:
+                raise ValueError("the scene's pairs changed while the field was evaluated")
+        return FieldValue(*value)
+
+    def _evaluate_reference(self, q_v: np.ndarray, q_r: np.ndarray) -> FieldValue:
         if self._target is None or (q_r != self._target).any() or self._layout != self._scene_layout():
             self.set_target(q_r)
         e = q_r - q_v

@@ -87,6 +87,23 @@ impl Workspace {
         })?)
     }
 
+    /// Every pair's distance and gradient at `q` (in a copy of `scene`), then `f` on
+    /// them, GIL released (the navigation field's evaluation).
+    pub fn with_distances<T: Send>(
+        &mut self,
+        py: Python<'_>,
+        model: &Model,
+        g: &RobotGeometry,
+        q: &Bound<'_, PyAny>,
+        scene: Option<&Scene>,
+        f: impl FnOnce(&DistanceWorkspace) -> erg_core::Result<T> + Send,
+    ) -> Result<T> {
+        self.with_kinematics(py, model, g, q, scene, |m, d, g, s, ws| {
+            distances(m, d, g, s, ws)?;
+            f(ws)
+        })
+    }
+
     /// `robot.distances(q, scene)`: every pair, as a dict of numpy arrays.
     pub fn distances<'py>(
         &mut self,

@@ -8,6 +8,7 @@ mod arrays;
 mod collision;
 mod dsm;
 mod error;
+mod navigation;
 mod plan;
 mod pool;
 mod robot;
@@ -22,6 +23,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<robot::Robot>()?;
     m.add_class::<scene::Scene>()?;
     m.add_class::<dsm::Dsm>()?;
+    m.add_class::<navigation::NavigationField>()?;
     m.add_class::<plan::Planner>()?;
     m.add_function(wrap_pyfunction!(alloc::allocation_count, m)?)?;
     // The pair classes' names, indexed by their codes (`Robot.distances()["kind"]`,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
 use erg_core::algorithms as alg;
-use erg_core::geometry::RobotGeometry;
+use erg_core::geometry::{DistanceWorkspace, RobotGeometry};
 use erg_core::Model;
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -50,6 +50,19 @@ impl Robot {
         let g = Arc::new(RobotGeometry::new(&self.model, self.srdf.as_deref())?);
         // Two threads may build it at once: the first one stored is kept.
         Ok(self.geometry.get_or_init(|| g))
+    }
+
+    /// Every pair's distance and gradient at `q` in `scene`, then `f` on them, GIL
+    /// released (see [`Workspace::with_distances`]).
+    pub(crate) fn with_distances<T: Send>(
+        &self,
+        py: Python<'_>,
+        q: &Bound<'_, PyAny>,
+        scene: Option<&Scene>,
+        f: impl FnOnce(&DistanceWorkspace) -> erg_core::Result<T> + Send,
+    ) -> Result<T> {
+        let g = self.geometry()?;
+        self.workspace().with_distances(py, &self.model, g, q, scene, f)
     }
 
     fn frame(&self, frame: Option<&str>) -> Result<usize> {

@@ -350,7 +350,7 @@ impl Scene {
     /// on an update), unique across scenes and kept by `copy`/`copy_from`: a layout
     /// check that allocates nothing, unlike `ids`.
     #[getter]
-    fn layout_stamp(&self) -> u64 {
+    pub(crate) fn layout_stamp(&self) -> u64 {
         self.lock().layout_stamp()
     }
 

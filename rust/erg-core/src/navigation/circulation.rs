@@ -1,0 +1,205 @@
+//! The circulation: the attraction's part tangent to every active constraint.
+
+/// Singular values of the constraint matrix below this fraction of the largest are
+/// rounding, not constraints: their directions are left in the tangent space.
+const RANK_TOL: f64 = 1e-9;
+/// Below this fraction of the attraction the tangential part is no longer normalized
+/// but fades linearly to 0 (continuous where it vanishes, at an equilibrium on a
+/// constraint's surface).
+const TANGENT_FLOOR: f64 = 0.1;
+/// Jacobi sweeps that orthogonalize the rows (quadratic convergence: 5 to 8 suffice for
+/// `nq` = 7; the cap only bounds the time of a pathological input).
+const MAX_SWEEPS: usize = 64;
+
+/// The constraint rows of one evaluation and the workspace that finds their common
+/// tangent space.
+///
+/// With `N` the `m × nq` matrix of the active constraints' unit directions (rows) and
+/// `P = I − N⁺N` the orthogonal projector onto its null space, the circulation is
+/// `gain · a_max · ‖ρ_att‖ · t / max(‖t‖, 0.1 ‖ρ_att‖)` with `t = P ρ_att`, and 0 when
+/// `N` has rank `nq` (no tangent space left). The rank counts the singular values of
+/// `N` above `1e-9` of the largest. They are found exactly as a singular value
+/// decomposition would: Householder QR reduces `N` to `nq` rows when `m > nq` (same
+/// row space, same singular values), then one-sided Jacobi rotations make the rows
+/// mutually orthogonal, so that they are `σ_i v_iᵀ`: their norms are the singular values
+/// and their directions the right singular vectors.
+#[derive(Debug, Clone, Default)]
+pub struct Circulation {
+    nq: usize,
+    /// The rows, `m × nq` row-major.
+    rows: Vec<f64>,
+}
+
+impl Circulation {
+    /// A workspace for `nq` joints, with room for `rows` constraints.
+    pub fn new(nq: usize, rows: usize) -> Self {
+        Circulation { nq, rows: Vec::with_capacity(rows * nq) }
+    }
+
+    /// Makes room for `rows` constraints (allocates only when more than ever before).
+    pub fn reserve(&mut self, rows: usize) {
+        self.rows.reserve((rows * self.nq).saturating_sub(self.rows.len()));
+    }
+
+    /// Forgets the rows.
+    pub fn clear(&mut self) {
+        self.rows.clear();
+    }
+
+    /// The number of rows pushed since the last [`clear`](Self::clear).
+    pub fn len(&self) -> usize {
+        self.rows.len().checked_div(self.nq).unwrap_or(0)
+    }
+
+    /// Whether no row was pushed since the last [`clear`](Self::clear).
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// Row `i` (empty if there is no such row).
+    pub fn row(&self, i: usize) -> &[f64] {
+        self.rows.get(i * self.nq..(i + 1) * self.nq).unwrap_or(&[])
+    }
+
+    /// Adds the constraint row `scale · g` (`g` of `nq` entries; extra entries are
+    /// ignored, missing ones are 0).
+    ///
+    /// # Performance
+    /// No allocation within the room made by [`new`](Self::new) or
+    /// [`reserve`](Self::reserve).
+    pub fn push_scaled(&mut self, g: &[f64], scale: f64) {
+        let start = self.rows.len();
+        self.rows.resize(start + self.nq, 0.0);
+        for (r, x) in self.rows[start..].iter_mut().zip(g) {
+            *r = x * scale;
+        }
+    }
+
+    /// Adds the constraint row `e_i` (joint `i` within its margin of a limit).
+    pub fn push_axis(&mut self, i: usize) {
+        let start = self.rows.len();
+        self.rows.resize(start + self.nq, 0.0);
+        if let Some(x) = self.rows.get_mut(start + i) {
+            *x = 1.0;
+        }
+    }
+
+    /// The circulation of the rows pushed, written into `out`.
+    ///
+    /// # Arguments
+    /// * `rho_att` - the attraction (`nq`).
+    /// * `scale` - the gain × the largest repulsion amplitude among the active pairs, ≥ 0.
+    /// * `out` - the circulation (`nq`); 0 when no row was pushed, `scale` or `ρ_att`
+    ///   is 0, or no tangent space is left.
+    ///
+    /// # Performance
+    /// `O(m nq²)` for the QR reduction, then `O(nq³)` per Jacobi sweep; no allocation.
+    /// The rows are overwritten.
+    pub fn evaluate(&mut self, rho_att: &[f64], scale: f64, out: &mut [f64]) {
+        out.fill(0.0);
+        let att_norm = dot(rho_att, rho_att).sqrt();
+        if self.is_empty() || scale == 0.0 || att_norm == 0.0 {
+            return;
+        }
+        let n = self.nq;
+        let k = if self.len() > n {
+            householder_rows(&mut self.rows, n);
+            n
+        } else {
+            self.len()
+        };
+        let rows = &mut self.rows[..k * n];
+        orthogonalize_rows(rows, n);
+        let sigma_max = rows.chunks_exact(n).map(|r| dot(r, r)).fold(0.0, f64::max).sqrt();
+        // t = ρ_att minus its part in the row space (the rows are orthogonal).
+        out.copy_from_slice(rho_att);
+        let mut rank = 0;
+        for r in rows.chunks_exact(n) {
+            let s2 = dot(r, r);
+            if s2.sqrt() > RANK_TOL * sigma_max {
+                rank += 1;
+                let c = dot(r, rho_att) / s2;
+                for (o, x) in out.iter_mut().zip(r) {
+                    *o -= c * x;
+                }
+            }
+        }
+        if rank == n {
+            // No tangent space left: t would be rounding noise.
+            out.fill(0.0);
+            return;
+        }
+        let t_norm = dot(out, out).sqrt();
+        let f = scale * att_norm / t_norm.max(TANGENT_FLOOR * att_norm);
+        for o in out.iter_mut() {
+            *o *= f;
+        }
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Householder QR of the `m × n` row-major `a` (`m > n`), in place: its first `n` rows
+/// become `R`, whose rows span the row space of `a` and have its singular values
+/// (`a = Q R`, `Q` with orthonormal columns).
+fn householder_rows(a: &mut [f64], n: usize) {
+    let m = a.len() / n;
+    for j in 0..n {
+        let norm = (j..m).map(|i| a[i * n + j] * a[i * n + j]).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            continue;
+        }
+        // v = x − α e_1 with α of the sign opposite to x_1: no cancellation.
+        let alpha = if a[j * n + j] > 0.0 { -norm } else { norm };
+        a[j * n + j] -= alpha;
+        let v2 = (j..m).map(|i| a[i * n + j] * a[i * n + j]).sum::<f64>();
+        if v2 > 0.0 {
+            for c in j + 1..n {
+                let f = 2.0 * (j..m).map(|i| a[i * n + j] * a[i * n + c]).sum::<f64>() / v2;
+                for i in j..m {
+                    a[i * n + c] -= f * a[i * n + j];
+                }
+            }
+        }
+        a[j * n + j] = alpha;
+        for i in j + 1..m {
+            a[i * n + j] = 0.0;
+        }
+    }
+}
+
+/// One-sided Jacobi on the rows of the `k × n` row-major `a`: plane rotations between
+/// pairs of rows until every two are orthogonal to working precision. The rows then
+/// are `σ_i v_iᵀ`, the singular values times the right singular vectors of the input.
+fn orthogonalize_rows(a: &mut [f64], n: usize) {
+    let k = a.len() / n;
+    let tol = f64::EPSILON * n as f64;
+    for _ in 0..MAX_SWEEPS {
+        let mut rotated = false;
+        for p in 0..k {
+            for q in p + 1..k {
+                let (head, tail) = a.split_at_mut(q * n);
+                let (rp, rq) = (&mut head[p * n..(p + 1) * n], &mut tail[..n]);
+                let (alpha, beta, gamma) = (dot(rp, rp), dot(rq, rq), dot(rp, rq));
+                if !(gamma.abs() > tol * (alpha * beta).sqrt()) {
+                    continue;
+                }
+                rotated = true;
+                let zeta = (beta - alpha) / (2.0 * gamma);
+                let t = zeta.signum() / (zeta.abs() + zeta.hypot(1.0));
+                let c = 1.0 / t.hypot(1.0);
+                let s = c * t;
+                for (x, y) in rp.iter_mut().zip(rq.iter_mut()) {
+                    let (u, v) = (*x, *y);
+                    *x = c * u - s * v;
+                    *y = s * u + c * v;
+                }
+            }
+        }
+        if !rotated {
+            return;
+        }
+    }
+}
