@@ -265,6 +265,37 @@ def test_one_distance_call_per_evaluation():
     assert robot.calls == ["near_pairs"] * 6
 
 
+def test_one_core_call_per_evaluation():
+    """The core path: one crossing per evaluation; a new target or scene layout is found
+    by the core (before any distance is computed) and costs the margins' near_pairs."""
+    scene, _ = scenes.benchmark_scene()
+    field = NavigationField(ROBOT, scene, CFG)
+    calls = []
+
+    class Spy:
+        def __init__(self, target):
+            self.target = target
+
+        def __getattr__(self, name):
+            calls.append(name)
+            return getattr(self.target, name)
+
+    field.robot, field._core = Spy(ROBOT), Spy(field._core)
+    field.set_target(Q_START + 0.3)
+    assert calls == ["near_pairs", "set_margins"]
+    calls.clear()
+    field.evaluate(Q_START, Q_START + 0.3)
+    field.evaluate(Q_START, Q_START + 0.3)
+    assert calls == ["evaluate", "evaluate"]
+    calls.clear()
+    field.evaluate(Q_START, Q_START + 0.2)  # a new target: its margins are taken once
+    assert calls == ["evaluate", "near_pairs", "set_margins", "evaluate"]
+    calls.clear()
+    scene.remove(scene.ids[0])  # the scene changed: again
+    field.evaluate(Q_START, Q_START + 0.2)
+    assert calls == ["evaluate", "near_pairs", "set_margins", "evaluate"]
+
+
 # -- circulation: never into an obstacle --------------------------------------------------
 
 
@@ -400,16 +431,20 @@ def test_step_lands_on_the_target_instead_of_passing_it():
 
 
 def test_step_info_and_two_crossings(gov):
-    """One step: the field's distance call and the DSM's evaluation, nothing else in Rust."""
+    """One step: the field's evaluation and the DSM's, nothing else in Rust."""
     calls = []
-    robot = gov.field.robot
+    robot, field = gov.field.robot, gov.field._core
 
     class Spy:
-        def __getattr__(self, name):
-            calls.append(name)
-            return getattr(robot, name)
+        def __init__(self, target, name=None):
+            self.target, self.name = target, name
 
-    gov.field.robot = Spy()
+        def __getattr__(self, name):
+            calls.append(self.name or name)
+            return getattr(self.target, name)
+
+    gov.field.robot = Spy(robot)
+    gov.field._core = Spy(field, "field")
     core = gov.dsm._core
 
     class CoreSpy:
@@ -419,7 +454,7 @@ def test_step_info_and_two_crossings(gov):
 
     gov.dsm._core = CoreSpy()
     q_v = gov.step(Q_START, np.zeros(7), 1e-3)
-    assert calls == ["near_pairs", "dsm"]
+    assert calls == ["field", "dsm"]
     info = gov.info
     assert info["delta"] >= 0.0
     np.testing.assert_allclose(q_v, Q_START + 1e-3 * info["delta"] * info["rho"], atol=1e-15)

@@ -177,6 +177,34 @@ class Dsm:
     def lever(self) -> _Array:
         """(nq,) lever arms r_j bounding robot-point speeds, m/rad."""
 
+class NavigationField:
+    """The navigation field's per-tick evaluation (``erg.NavigationField`` wraps it): the
+    margins frozen at the target, then one distance evaluation and the field per call."""
+
+    def __init__(self, robot: Robot, eta: float, delta_q: float, circulation: float, margin_growth: float) -> None: ...
+    def set_margins(
+        self,
+        q_r: _ArrayLike,
+        layout: int | None,
+        zeta: _ArrayLike,
+        zeta_class: _ArrayLike,
+        delta: _ArrayLike,
+        grows: _ArrayLike,
+        held: _ArrayLike,
+        zeta_low: _ArrayLike,
+        zeta_high: _ArrayLike,
+    ) -> None:
+        """The margins taken at ``q_r`` in a scene of layout stamp ``layout``: per pair
+        (P,), in the core's pair order, ζ_j, the class's ζ_c and δ_c, whether ζ_j grows
+        and whether the pair is held; per joint (nq,), ζ of the lower and upper sides."""
+    def evaluate(
+        self, q_v: _ArrayLike, q_r: _ArrayLike, scene: Scene | None
+    ) -> tuple[_Array, _Array, _Array, _Array, _Array, float, _Array, int, float] | None:
+        """``(rho, attraction, joint_range, repulsion, circulation, scale, held,
+        active_pairs, min_distance)`` (``erg.navigation.FieldValue``'s fields, in order),
+        or None when the margins are not for this ``q_r``, scene layout or pair count;
+        releases the GIL while it computes."""
+
 class Planner:
     """Joint-space paths with clearance (``erg.planner.PathPlanner`` wraps it)."""
 

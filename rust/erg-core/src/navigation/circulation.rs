@@ -203,3 +203,110 @@ fn orthogonalize_rows(a: &mut [f64], n: usize) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::DMatrix;
+
+    use super::*;
+
+    /// A small deterministic generator in [-1, 1).
+    fn uniform(state: &mut u64) -> f64 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        2.0 * ((*state >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+    }
+
+    /// `rho_att` minus its projection on the row space of `rows` (m × n), by nalgebra's
+    /// SVD with the same rank tolerance; None when the rank is n.
+    fn tangent_by_svd(rows: &[f64], n: usize, rho_att: &[f64]) -> Option<Vec<f64>> {
+        let m = rows.len() / n;
+        let svd = DMatrix::from_row_slice(m, n, rows).svd(false, true);
+        let vt = svd.v_t.expect("asked for");
+        let sigma_max = svd.singular_values.max();
+        let mut t = rho_att.to_vec();
+        let mut rank = 0;
+        for (i, &s) in svd.singular_values.iter().enumerate() {
+            if s > RANK_TOL * sigma_max {
+                rank += 1;
+                let v = vt.row(i);
+                let c: f64 = v.iter().zip(rho_att).map(|(a, b)| a * b).sum();
+                t.iter_mut().zip(v.iter()).for_each(|(x, a)| *x -= c * a);
+            }
+        }
+        (rank < n).then_some(t)
+    }
+
+    /// Rows of rank `rank` in R^n: random combinations of `rank` random vectors.
+    fn rows_of_rank(state: &mut u64, m: usize, n: usize, rank: usize) -> Vec<f64> {
+        let basis: Vec<f64> = (0..rank * n).map(|_| uniform(state)).collect();
+        let mut rows = vec![0.0; m * n];
+        for r in rows.chunks_exact_mut(n) {
+            for b in basis.chunks_exact(n) {
+                let c = uniform(state);
+                r.iter_mut().zip(b).for_each(|(x, y)| *x += c * y);
+            }
+        }
+        rows
+    }
+
+    #[test]
+    fn equals_the_svd_projection_for_every_row_count_and_rank() {
+        let n = 7;
+        let mut state = 3u64;
+        let mut ws = Circulation::new(n, 0);
+        let mut out = vec![0.0; n];
+        let (mut full, mut tangent) = (0, 0);
+        for m in 1..=20 {
+            for rank in 1..=m.min(n) {
+                let rows = rows_of_rank(&mut state, m, n, rank);
+                let rho_att: Vec<f64> = (0..n).map(|_| uniform(&mut state)).collect();
+                ws.clear();
+                ws.reserve(m);
+                for r in rows.chunks_exact(n) {
+                    ws.push_scaled(r, 1.0);
+                }
+                ws.evaluate(&rho_att, 0.7, &mut out);
+                match tangent_by_svd(&rows, n, &rho_att) {
+                    None => {
+                        full += 1;
+                        assert!(out.iter().all(|&x| x == 0.0), "m = {m}, rank = {rank}: no tangent space left");
+                    }
+                    Some(t) => {
+                        tangent += 1;
+                        let att = rho_att.iter().map(|x| x * x).sum::<f64>().sqrt();
+                        let tn = t.iter().map(|x| x * x).sum::<f64>().sqrt();
+                        let f = 0.7 * att / tn.max(TANGENT_FLOOR * att);
+                        for (o, x) in out.iter().zip(&t) {
+                            assert!((o - f * x).abs() <= 1e-12, "m = {m}, rank = {rank}: {o} vs {}", f * x);
+                        }
+                        // Tangent to every row.
+                        for r in rows.chunks_exact(n) {
+                            let rn = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+                            assert!(dot(r, &out).abs() <= 1e-12 * rn);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(full > 10 && tangent > 50, "{full} full-rank, {tangent} with a tangent space");
+    }
+
+    #[test]
+    fn nothing_active_or_no_attraction_is_zero_and_zero_rows_leave_everything() {
+        let mut ws = Circulation::new(3, 4);
+        let mut out = [1.0; 3];
+        ws.evaluate(&[1.0, 0.0, 0.0], 1.0, &mut out);
+        assert_eq!(out, [0.0; 3]); // no rows
+        ws.push_scaled(&[0.0, 0.0, 0.0], 1.0);
+        ws.evaluate(&[0.0; 3], 1.0, &mut out);
+        assert_eq!(out, [0.0; 3]); // no attraction
+        ws.clear();
+        ws.push_scaled(&[0.0, 0.0, 0.0], 1.0); // a pair that q cannot move: no constraint
+        ws.evaluate(&[0.3, 0.4, 0.0], 2.0, &mut out);
+        assert_eq!(out, [0.6, 0.8, 0.0]);
+        ws.clear();
+        ws.push_axis(0);
+        ws.evaluate(&[0.3, 0.4, 0.0], 1.0, &mut out); // ‖t‖ = 0.4 ≥ 0.1 ‖ρ_att‖: normalized
+        assert!((out[0]).abs() < 1e-15 && (out[1] - 0.5).abs() < 1e-15 && out[2] == 0.0);
+    }
+}

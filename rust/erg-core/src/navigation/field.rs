@@ -185,7 +185,7 @@ impl NavigationField {
             // From η on: within it the margins stay the target's.
             let zeta = if margin_growth > 0.0 && m.grows { m.zeta_class.min(m.zeta + reach * norm) } else { m.zeta };
             let amplitude = ((zeta - d) / (zeta - m.delta)).max(0.0);
-            if !(amplitude > 0.0) {
+            if amplitude <= 0.0 {
                 continue;
             }
             active += 1;
@@ -229,5 +229,108 @@ impl NavigationField {
     /// The last evaluation's value.
     pub fn value(&self) -> &FieldValue {
         &self.value
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pairs given by hand: (distance, gradient).
+    struct Fixed(Vec<(f64, Vec<f64>)>);
+
+    impl PairDistances for Fixed {
+        fn count(&self) -> usize {
+            self.0.len()
+        }
+        fn distance(&self, k: usize) -> f64 {
+            self.0.get(k).map_or(f64::NAN, |p| p.0)
+        }
+        fn gradient(&self, k: usize) -> &[f64] {
+            self.0.get(k).map_or(&[], |p| &p.1)
+        }
+    }
+
+    const SETTINGS: FieldSettings = FieldSettings { eta: 1e-3, delta_q: 0.05, circulation: 0.5, margin_growth: 1.0 };
+
+    fn margin(zeta: f64, zeta_class: f64, delta: f64, grows: bool, held: bool) -> PairMargin {
+        PairMargin { zeta, zeta_class, delta, grows, held }
+    }
+
+    fn field(pairs: &[PairMargin], target: &[f64]) -> NavigationField {
+        let mut f = NavigationField::new(SETTINGS, &[-3.0, -3.0], &[3.0, 3.0]).unwrap();
+        f.set_margins(target, None, pairs, &[0.3, 0.3], &[0.3, 0.3]).unwrap();
+        f
+    }
+
+    #[test]
+    fn parts_follow_their_formulas() {
+        // An obstacle pair with a reduced margin that grows, a held person, a self pair
+        // without gradient, and a pair beyond its class margin.
+        let m = [margin(0.08, 0.15, 0.01, true, false), margin(0.3, 0.3, 0.05, false, true), margin(0.05, 0.05, 0.005, false, false), margin(0.15, 0.15, 0.01, false, false)];
+        let target = [1.0, 0.5];
+        let mut f = field(&m, &target);
+        let q_v = [0.0, 2.8]; // joint 1 within ζ_q = 0.3 of its upper limit
+        let pairs = Fixed(vec![(0.1, vec![0.0, 2.0]), (0.1, vec![1.0, 0.0]), (0.03, vec![0.0, 0.0]), (0.2, vec![1.0, 1.0])]);
+        let v = f.evaluate(&q_v, &target, &pairs).unwrap().clone();
+        let e = [1.0, -2.3];
+        let e_norm = (1.0f64 + 2.3 * 2.3).sqrt();
+        assert!((v.attraction[0] - e[0] / e_norm).abs() < 1e-15 && (v.attraction[1] - e[1] / e_norm).abs() < 1e-15);
+        assert!((v.scale - e_norm / 2.3).abs() < 1e-15);
+        assert_eq!(v.joint_range[0], 0.0);
+        assert!((v.joint_range[1] + (0.3 - 0.2) / (0.3 - 0.05)).abs() < 1e-15);
+        // Pair 0: ζ = min(0.15, 0.08 + 1 · ‖∇d‖ · (‖e‖ − η)) = 0.15.
+        let a0 = (0.15 - 0.1) / (0.15 - 0.01);
+        let a1 = (0.3 - 0.1) / (0.3 - 0.05);
+        let a2 = (0.05 - 0.03) / (0.05 - 0.005);
+        assert!((v.repulsion[0] - a1).abs() < 1e-15 && (v.repulsion[1] - a0).abs() < 1e-15);
+        assert_eq!(v.held, vec![a1, 0.0]);
+        assert_eq!((v.active_pairs, v.min_distance), (3, 0.03));
+        // Rows (0, 1), (1, 0), 0 and the joint axis e_1: no tangent space left.
+        assert_eq!(v.circulation, vec![0.0, 0.0]);
+        for i in 0..2 {
+            let sum = v.attraction[i] + v.joint_range[i] + v.repulsion[i];
+            assert!((v.rho[i] - v.scale * sum).abs() < 1e-15);
+        }
+        assert!(a2 > 0.0); // active, but no direction: nothing added
+        // Without growth the reduced margin holds: pair 0 is then inactive.
+        let mut f = NavigationField::new(FieldSettings { margin_growth: 0.0, ..SETTINGS }, &[-3.0, -3.0], &[3.0, 3.0]).unwrap();
+        f.set_margins(&target, None, &m, &[0.3, 0.3], &[0.3, 0.3]).unwrap();
+        let v = f.evaluate(&q_v, &target, &pairs).unwrap();
+        assert_eq!((v.repulsion[1], v.active_pairs), (0.0, 2));
+    }
+
+    #[test]
+    fn circulation_slides_along_a_single_constraint() {
+        let m = [margin(0.15, 0.15, 0.01, false, false)];
+        let target = [1.0, 1.0];
+        let mut f = field(&m, &target);
+        let pairs = Fixed(vec![(0.08, vec![-0.5, 0.0])]); // obstacle between q_v and q_r on joint 0
+        let v = f.evaluate(&[0.0, 0.0], &target, &pairs).unwrap();
+        let a = (0.15 - 0.08) / (0.15 - 0.01);
+        // t = (0, ρ_att,1), normalized to ‖ρ_att‖ = 1, times gain × amplitude.
+        assert_eq!(v.circulation[0], 0.0);
+        assert!((v.circulation[1] - 0.5 * a).abs() < 1e-15);
+    }
+
+    #[test]
+    fn errors_instead_of_panics() {
+        let m = [margin(0.15, 0.15, 0.01, false, false)];
+        let mut f = field(&m, &[0.0, 0.0]);
+        let two = Fixed(vec![(0.1, vec![1.0, 0.0]), (0.1, vec![1.0, 0.0])]);
+        assert!(f.evaluate(&[0.0, 0.0], &[0.0, 0.0], &two).is_err()); // other pairs than the margins'
+        assert!(f.evaluate(&[0.0, 0.0], &[0.0, 0.0], &Fixed(vec![(f64::NAN, vec![1.0, 0.0])])).is_err());
+        assert!(f.evaluate(&[0.0, 0.0], &[0.0, 0.0], &Fixed(vec![(0.1, vec![1.0])])).is_err());
+        assert!(f.evaluate(&[0.0], &[0.0, 0.0], &Fixed(vec![(0.1, vec![1.0, 0.0])])).is_err());
+        assert!(f.evaluate(&[f64::NAN, 0.0], &[0.0, 0.0], &Fixed(vec![(0.1, vec![1.0, 0.0])])).is_err());
+        // Bad margins are refused and leave the old ones.
+        let bad = [margin(0.01, 0.15, 0.01, false, false)];
+        assert!(f.set_margins(&[0.0, 0.0], None, &bad, &[0.3, 0.3], &[0.3, 0.3]).is_err());
+        assert!(f.set_margins(&[0.0, 0.0], None, &m, &[0.3, 0.01], &[0.3, 0.3]).is_err());
+        assert_eq!(f.margins().pair_count(), 1);
+        assert!(f.margins().is_current(&[0.0, 0.0], None) && !f.margins().is_current(&[0.0, 1e-9], None));
+        assert!(!f.margins().is_current(&[0.0, 0.0], Some(3)));
+        assert!(NavigationField::new(FieldSettings { eta: 0.0, ..SETTINGS }, &[0.0], &[1.0]).is_err());
+        assert!(f.evaluate(&[0.0, 0.0], &[0.0, 0.0], &Fixed(vec![(0.1, vec![1.0, 0.0])])).is_ok());
     }
 }
