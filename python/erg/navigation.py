@@ -324,12 +324,12 @@ class NavigationField:
         zq, dq = self.zeta_q, self.delta_q
         self._zeta_low = np.where((low >= dq) & self.relative, np.minimum(zq, np.maximum(low, dq + _EPSILON)), zq)
         self._zeta_high = np.where((high >= dq) & self.relative, np.minimum(zq, np.maximum(high, dq + _EPSILON)), zq)
-        self.target_admissible = bool(clear[cls != _HUMANS].all() and (low >= dq).all() and (high >= dq).all())
-        self._target = np.array(q_r, dtype=np.float64)
-        self._layout = self._scene_layout()
-        if self._core is not None:
-            self._core.set_margins(self._target, self._layout, self._pair_zeta, zeta_c, delta_c,
+        target, layout = np.array(q_r, dtype=np.float64), self._scene_layout()
+        if self._core is not None:  # first: margins it refuses are not recorded as taken
+            self._core.set_margins(target, layout, self._pair_zeta, zeta_c, delta_c,
                                    self._pair_grows, self._pair_held, self._zeta_low, self._zeta_high)
+        self.target_admissible = bool(clear[cls != _HUMANS].all() and (low >= dq).all() and (high >= dq).all())
+        self._target, self._layout = target, layout
 
     # -- the field -----------------------------------------------------------------------
 
