@@ -22,7 +22,8 @@ const MAX_SWEEPS: usize = 64;
 /// decomposition would: Householder QR reduces `N` to `nq` rows when `m > nq` (same
 /// row space, same singular values), then one-sided Jacobi rotations make the rows
 /// mutually orthogonal, so that they are `σ_i v_iᵀ`: their norms are the singular values
-/// and their directions the right singular vectors.
+/// and their directions the right singular vectors. With `m ≥ nq` a cheap certificate
+/// on `R` usually shows full rank first, and the sweeps are skipped.
 #[derive(Debug, Clone, Default)]
 pub struct Circulation {
     nq: usize,
@@ -102,8 +103,11 @@ impl Circulation {
             return;
         }
         let n = self.nq;
-        let k = if self.len() > n {
+        let k = if self.len() >= n {
             householder_rows(&mut self.rows, n);
+            if full_rank_certified(&self.rows[..n * n], n) {
+                return; // no tangent space left, without the Jacobi sweeps
+            }
             n
         } else {
             self.len()
@@ -141,7 +145,36 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// Householder QR of the `m × n` row-major `a` (`m > n`), in place: its first `n` rows
+/// Whether the upper-triangular `n × n` row-major `r` has full rank beyond doubt:
+/// `σ_min / σ_max ≥ 1 / (‖R‖_F ‖R⁻¹‖_F) > 1e-5`, four orders of magnitude above the
+/// rank tolerance, so the singular values would find no tangent space either (the usual
+/// case with `nq` or more active constraints, at `O(nq³/6)` instead of Jacobi sweeps).
+fn full_rank_certified(r: &[f64], n: usize) -> bool {
+    if n > CERTIFY_MAX {
+        return false;
+    }
+    let mut inverse = 0.0;
+    let mut x = [0.0_f64; CERTIFY_MAX];
+    for c in 0..n {
+        // Column c of R⁻¹ (zero below row c) by back substitution.
+        for i in (0..=c).rev() {
+            let d = r[i * n + i];
+            if d == 0.0 {
+                return false;
+            }
+            let s: f64 = (i + 1..=c).map(|j| r[i * n + j] * x[j]).sum();
+            x[i] = (if i == c { 1.0 } else { 0.0 } - s) / d;
+        }
+        inverse += dot(&x[..=c], &x[..=c]);
+    }
+    let product = dot(r, r).sqrt() * inverse.sqrt();
+    product.is_finite() && product < 1e5
+}
+
+/// The largest `nq` the full-rank certificate handles (larger arms take the sweeps).
+const CERTIFY_MAX: usize = 32;
+
+/// Householder QR of the `m × n` row-major `a` (`m ≥ n`), in place: its first `n` rows
 /// become `R`, whose rows span the row space of `a` and have its singular values
 /// (`a = Q R`, `Q` with orthonormal columns).
 fn householder_rows(a: &mut [f64], n: usize) {
@@ -257,8 +290,15 @@ mod tests {
         let mut out = vec![0.0; n];
         let (mut full, mut tangent) = (0, 0);
         for m in 1..=20 {
-            for rank in 1..=m.min(n) {
-                let rows = rows_of_rank(&mut state, m, n, rank);
+            // Rank deficient by one, plus a last direction of relative size `tiny`: full
+            // rank without the certificate (1e-7), or within the rank tolerance (1e-11).
+            for (rank, tiny) in (1..=m.min(n)).map(|r| (r, 0.0)).chain([(n - 1, 1e-7), (n - 1, 1e-11)]) {
+                if tiny > 0.0 && m < n {
+                    continue;
+                }
+                let mut rows = rows_of_rank(&mut state, m, n, rank);
+                let extra = rows_of_rank(&mut state, m, n, 1);
+                rows.iter_mut().zip(&extra).for_each(|(x, y)| *x += tiny * y);
                 let rho_att: Vec<f64> = (0..n).map(|_| uniform(&mut state)).collect();
                 ws.clear();
                 ws.reserve(m);
@@ -279,10 +319,11 @@ mod tests {
                         for (o, x) in out.iter().zip(&t) {
                             assert!((o - f * x).abs() <= 1e-12, "m = {m}, rank = {rank}: {o} vs {}", f * x);
                         }
-                        // Tangent to every row.
+                        // Tangent to every row, but for directions within the rank
+                        // tolerance: |r · ρ_circ| ≤ 1e-9 σ_max ‖ρ_circ‖ (‖N‖_F ≥ σ_max).
+                        let (on, frobenius) = (dot(&out, &out).sqrt(), dot(&rows, &rows).sqrt());
                         for r in rows.chunks_exact(n) {
-                            let rn = r.iter().map(|x| x * x).sum::<f64>().sqrt();
-                            assert!(dot(r, &out).abs() <= 1e-12 * rn);
+                            assert!(dot(r, &out).abs() <= 1e-9 * on * frobenius + 1e-14 * dot(r, r).sqrt());
                         }
                     }
                 }
