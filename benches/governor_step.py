@@ -51,11 +51,12 @@ def main() -> None:
             step_times.append(elapsed * 1e-9)
             dsm_times.append(gov.info["dsm_time"])
     # The parts of "the rest", each timed in its own loop (so with warmer caches than
-    # inside the step): the navigation field, and its one Rust call, whose floor is the
-    # core's distance evaluation of every pair.
+    # inside the step): the navigation field (one Rust call, whose floor is the core's
+    # distance evaluation of every pair, as in near_pairs), and its numpy reference.
     field = gov.field
     field_times = time_call(lambda: field.evaluate(q_v, target), args.repeats)
     near_times = time_call(lambda: robot.near_pairs(q_v, scene, field._zeta), args.repeats)
+    reference_times = time_call(lambda: field.evaluate(q_v, target, reference=True), args.repeats)
     samples, dsm = np.array(step_times), np.array(dsm_times)
     med, p99 = stats_us(samples)
     dsm_med, dsm_p99 = stats_us(dsm)
@@ -70,7 +71,8 @@ def main() -> None:
           "navigation field, checks, numpy, the DSM's binding)")
     print(f"    navigation field alone    median {stats_us(field_times)[0]:8.1f} µs "
           f"({field.evaluate(q_v, target).active_pairs} pairs within their margin)")
-    print(f"    of which robot.near_pairs median {stats_us(near_times)[0]:8.1f} µs")
+    print(f"    robot.near_pairs alone    median {stats_us(near_times)[0]:8.1f} µs   (the distances the field's call computes)")
+    print(f"    the field in numpy        median {stats_us(reference_times)[0]:8.1f} µs   (evaluate(reference=True), near_pairs included)")
 
 if __name__ == "__main__":
     main()
