@@ -16,7 +16,9 @@ def stub_members():
 
 def test_stubs_match_the_module():
     classes = dict(stub_members())
-    assert set(classes) == {"Robot", "Scene", "Dsm", "Planner"}
+    # every class the module has, and no other
+    assert set(classes) == {n for n, v in vars(_core).items() if isinstance(v, type) and not n.startswith("_")}
+    assert {"Robot", "Scene", "Dsm", "Planner", "NavigationField"} <= set(classes)
     for name, members in classes.items():
         cls = getattr(_core, name)
         for m in members:
