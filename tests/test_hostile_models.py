@@ -247,9 +247,10 @@ def test_an_unknown_exempt_link_exempts_nothing_and_is_refused_where_it_is_given
     typo.add_wall([0.0, 0.0, -1.0], 0.0, exempt=["panda_lnk0"])
     plain.add_wall([0.0, 0.0, -1.0], 0.0)
     assert PANDA.min_distance(Q, typo) == PANDA.min_distance(Q, plain)
-    for meet in (lambda s: _core.Dsm(PANDA, s, erg.Config().to_dict()), lambda s: erg.Governor(PANDA, s), typo.bind):
+    for meet in (lambda: _core.Dsm(PANDA, typo, erg.Config().to_dict()), lambda: erg.Governor(PANDA, typo),
+                 lambda: typo.bind(PANDA)):
         with pytest.raises(ValueError, match="obstacle 0: exempt link 'panda_lnk0' is not a link of the robot"):
-            meet(typo if meet != typo.bind else PANDA)
+            meet()
     gov = erg.Governor(PANDA, plain)
     gov.reset(Q)
     for add in (lambda ex: plain.add_sphere([0.5, 0.0, 0.5], 0.1, exempt=ex),
