@@ -4,6 +4,9 @@ Per target, from rest at the benchmark start pose, on the nominal plant with the
 configuration: the ruckig bound (time-optimal rest-to-rest under the joints' speed,
 acceleration and jerk limits, ``erg.responsiveness``), erg's time-to-target
 (``|q − q_r|∞ < 0.01 rad`` and joint speeds below 0.05 rad/s from then on), their ratio,
+the straight-path bound under the Cartesian speed limits too (``straight_path_bound``: the
+hand's 2.5 rad/s, which the joint bound ignores, is what most moves hit) and erg's time over
+the larger of the two,
 and the class that limited Δ on the most ticks while q_v was moving; medians and worst,
 for seeded random targets in free space and in the benchmark scene (targets at least the
 static margins δ from every obstacle, person and self pair; a run that the governor reports
@@ -25,7 +28,7 @@ import numpy as np
 import erg
 from erg import benchmark, scenes
 from erg.plant import Plant
-from erg.responsiveness import random_targets, run_to_target, time_optimal_bound
+from erg.responsiveness import random_targets, run_to_target, straight_path_bound, time_optimal_bound
 
 from _timing import machine
 
@@ -42,19 +45,24 @@ def scene_admissible(robot, scene, config):
 
 
 def table(title: str, rows) -> None:
+    """Print one row per target: (ruckig bound, straight-path Cartesian bound, Reach)."""
     print(f"\n{title}")
-    print(f"{'#':>3s} {'bound s':>8s} {'erg s':>7s} {'ratio':>6s}  {'limited most by':16s} violations")
-    ratios = []
-    for i, (bound, run) in enumerate(rows):
+    print(f"{'#':>3s} {'bound s':>8s} {'path s':>7s} {'erg s':>7s} {'ratio':>6s} {'/path':>6s}  "
+          f"{'limited most by':16s} violations")
+    ratios, path_ratios = [], []
+    for i, (bound, path, run) in enumerate(rows):
         ratio = run.time / bound if run.time is not None else math.inf
         ratios.append(ratio)
+        path_ratios.append(run.time / max(bound, path) if run.time is not None else math.inf)
         erg_time = f"{run.time:7.3f}" if run.time is not None else ("stalled" if run.stalled else "   -   ")
-        print(f"{i:3d} {bound:8.3f} {erg_time:>7s} {ratio:6.2f}  {run.most_limiting:16s} "
-              f"{', '.join(run.violated) or 'none'}")
+        print(f"{i:3d} {bound:8.3f} {path:7.3f} {erg_time:>7s} {ratio:6.2f} {path_ratios[-1]:6.2f}  "
+              f"{run.most_limiting:16s} {', '.join(run.violated) or 'none'}")
     reached = [r for r in ratios if math.isfinite(r)]
     if reached:
+        on_path = [r for r in path_ratios if math.isfinite(r)]
         print(f"reached {len(reached)} of {len(ratios)}; ratio over the reached: median {np.median(reached):.2f}, "
-              f"worst {max(reached):.2f}")
+              f"worst {max(reached):.2f}; against the larger of the two bounds: median {np.median(on_path):.2f}, "
+              f"worst {max(on_path):.2f}")
     else:
         print(f"reached 0 of {len(ratios)}")
 
@@ -77,7 +85,8 @@ def main() -> None:
         rows = []
         for q_r in random_targets(robot, args.free, args.seed, lambda q: robot.min_self_distance(q) > 0.02):
             bound = time_optimal_bound(q0, q_r, robot.dq_max)
-            rows.append((bound, run_to_target(gov, plant, q0, q_r, duration=3.0 * bound + 2.0)))
+            rows.append((bound, straight_path_bound(robot, q0, q_r),
+                         run_to_target(gov, plant, q0, q_r, duration=3.0 * bound + 2.0)))
         table(f"free space: {args.free} random targets (seed {args.seed}), nominal plant", rows)
 
     if args.scene:
@@ -86,7 +95,8 @@ def main() -> None:
         rows = []
         for q_r in random_targets(robot, args.scene, args.seed, scene_admissible(robot, scene, config)):
             bound = time_optimal_bound(q0, q_r, robot.dq_max)
-            rows.append((bound, run_to_target(gov, plant, q0, q_r, duration=args.timeout, stop_on_stall=True)))
+            rows.append((bound, straight_path_bound(robot, q0, q_r),
+                         run_to_target(gov, plant, q0, q_r, duration=args.timeout, stop_on_stall=True)))
         table(f"benchmark scene: {args.scene} random admissible targets (seed {args.seed}), nominal plant, "
               f"at most {args.timeout:g} s", rows)
     print(f"\n({time.perf_counter() - start:.0f} s)")

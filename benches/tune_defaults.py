@@ -14,7 +14,8 @@ same seeded random free-space targets twice:
 
 Each line is one variant; the columns are the trade-off (faster on the left, closer to the
 limits on the right). The variants are built from the previous defaults ("before") by
-scaling every class's κ, then one class's κ, the PD gains and η. Run (a few minutes per
+scaling every class's κ, then one class's κ, the PD gains and η; the last ones change one
+key of the shipped defaults. Run (a few minutes per
 variant on one core)::
 
     python benches/tune_defaults.py            # every variant, 6 targets each
@@ -101,6 +102,13 @@ VARIANTS = {
     "kappa x3, stable stiff, ee x2": variant(3.0, {"ee_speed": 2.0}, gains=STABLE_STIFF),
     "kappa x3, stable stiff, eta 0.01": variant(3.0, gains=STABLE_STIFF, eta=0.01),
     "shipped": None,  # erg.Config() as it is now: "kappa x3, stiff 1-3" with ee_speed kappa x1.5, η 1 mrad
+    # The landing: q_v slowed to √(2·a·|q_r − q_v|∞) on its way in ([governor] deceleration). A
+    # q_v that stops dead leaves the arm a PD lag K_D/K_P·q̇ behind at speed (0.1 rad on joint 2),
+    # swinging in for ~0.7 s; too gentle a landing costs more than it saves.
+    "shipped, no landing": {"governor": {"deceleration": 1e9}},
+    "shipped, deceleration 1": {"governor": {"deceleration": 1.0}},
+    "shipped, deceleration 3": {"governor": {"deceleration": 3.0}},
+    "shipped, deceleration 5": {"governor": {"deceleration": 5.0}},
 }
 
 

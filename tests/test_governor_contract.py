@@ -348,6 +348,55 @@ def test_any_step_moves_q_v_within_dt_max_and_commands_within_tau_max(q_v, q_r, 
     assert np.all(np.abs(tau) <= TAU_MAX)
 
 
+# κ_τ = 5 (the `reach` scenario's): one step of dt·Δ·ρ moves the torque by K_P·step, up to
+# 2× the torque margin Δ_τ was computed from (K_P,1·dt·κ_τ = 2).
+STIFF_TORQUE = erg.Config(torque={"kappa": 5.0})
+GOV_STIFF = governor(SCENE, STIFF_TORQUE)
+
+
+def command_within_delta(gov, q, dq) -> None:
+    """After a step with Δ > 0, the command at the measured state is δ_τ inside ±τ_max."""
+    tau = gov.torque(q, dq)
+    if gov.info["delta"] > 0.0:
+        assert np.all(np.abs(tau) <= TAU_MAX - gov.config.torque.delta + 1e-9), np.abs(tau) - TAU_MAX
+        assert 0.0 <= gov.info["step_scale"] <= 1.0
+
+
+@pytest.mark.filterwarnings("ignore:reset.*Δ stays 0:RuntimeWarning")
+@SETTINGS
+@given(q_v=configs, q=configs, dq=st.lists(st.floats(-0.5, 0.5), min_size=7, max_size=7).map(np.array))
+def test_a_step_spends_at_most_the_torque_margin_so_the_command_stays_delta_inside(q_v, q, dq):
+    """The DSM judges the q_v before the step; the torque is commanded on the one after,
+    K_P·step further. With Δ > 0 the command at the measured state stays δ_τ inside
+    ±τ_max, whatever the state (docs/method.md §3.3)."""
+    GOV_STIFF.reset(np.clip(q + 0.05 * (q_v - Q_START), ROBOT.q_min + 0.06, ROBOT.q_max - 0.06))
+    GOV_STIFF.set_target(Q_FAR)
+    GOV_STIFF.step(q, dq, 1e-3)
+    command_within_delta(GOV_STIFF, q, dq)
+
+
+def test_reach_start_the_torque_bound_acts_and_the_command_stays_delta_inside():
+    """The `reach` scenario's first 0.3 s on the controller's own model: the stretched
+    shoulder's torque binds. Without the bound the command came 0.42 N·m from the 87 N·m
+    limit, inside δ_τ = 1 N·m; with it every command is δ_τ inside, and the bound did act."""
+    from erg import scenarios
+    from erg.plant import Plant
+
+    sc = scenarios.load("reach")
+    gov, plant = erg.Governor(ROBOT, None, sc.config), Plant.panda()
+    plant.reset(sc.initial_q)
+    gov.reset(sc.initial_q)
+    gov.set_target(sc.references[0].q)
+    scaled = 0
+    for _ in range(300):
+        q, dq = plant.measure()
+        gov.step(q, dq, 1e-3)
+        command_within_delta(gov, q, dq)
+        plant.step(gov.torque(q, dq))
+        scaled += gov.info["step_scale"] < 1.0
+    assert scaled >= 10
+
+
 NAN7 = np.full(7, np.nan)
 INVALID = [
     ("step", (NAN7, np.zeros(7), 1e-3)),

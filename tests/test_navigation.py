@@ -457,7 +457,12 @@ def test_step_info_and_two_crossings(gov):
     assert calls == ["field", "dsm"]
     info = gov.info
     assert info["delta"] >= 0.0
-    np.testing.assert_allclose(q_v, Q_START + 1e-3 * info["delta"] * info["rho"], atol=1e-15)
+    # q_v ← q_v + dt·Δ·ρ, the attraction's speed braked to √(2·a·|q_r − q_v|∞) (docs/method.md §3.3).
+    delta, far = info["delta"], np.abs(gov.q_r - Q_START).max()
+    braked = min(delta, np.sqrt(2.0 * gov.config.governor.deceleration * far)) - delta
+    expected = Q_START + 1e-3 * (delta * info["rho"] + braked * info["rho_scale"] * info["rho_parts"]["attraction"])
+    assert info["step_scale"] == 1.0
+    np.testing.assert_allclose(q_v, expected, atol=1e-15)
     assert set(info["classes"]) >= {"torque", "joint_position", "obstacles", "self_collision", "terminal"}
     assert info["limiting_class"] in info["classes"]
     assert 0.0 < info["dsm_share"] <= 1.0 and info["compute_time"] > 0.0
@@ -476,7 +481,7 @@ def test_step_info_is_the_steps_own(gov):
     assert gov.dsm.info["classes"] != expected_dsm["classes"]
     info = gov.info
     assert info is gov.info
-    assert set(info) == {"ok", "dt_used", "dt_clamped", "delta", "rho", "rho_parts", "rho_scale", "classes", "limiting_class",
+    assert set(info) == {"ok", "dt_used", "dt_clamped", "delta", "step_scale", "rho", "rho_parts", "rho_scale", "classes", "limiting_class",
                          "limiting_sample", "limiting_pair", "active_pairs", "min_distance", "at_target",
                          "target_admissible", "stalled", "compute_time", "dsm_time", "dsm_share"}
     assert info["delta"] == delta

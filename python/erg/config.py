@@ -700,10 +700,13 @@ class GovernorConfig(_Table):
     dt_max: longest step, s, > 0. A step given a longer ``dt`` (a late tick, a stalled
         loop) moves ``q_v`` exactly as a step of ``dt_max`` would, and says so in
         ``info["dt_clamped"]``; a loop whose nominal period is longer must raise it.
+    deceleration: rad/s², > 0: the attraction's speed ``Δ`` (of the joint farthest from
+        ``q_r``) is capped at ``√(2·deceleration·|q_r − q_v|∞)``, so that ``q_v`` comes to
+        rest on the target in finite time instead of stopping there at full speed.
     """
 
     _table: ClassVar[str] = "governor"
-    _checks: ClassVar[dict[str, Any]] = {"dt_max": _positive}
+    _checks: ClassVar[dict[str, Any]] = {"dt_max": _positive, "deceleration": _positive}
 
     # 2 ms: two ticks of the nominal 1 kHz loop, so one lost packet still runs at its
     # true length. A longer stall has nothing to catch up (the reference was held while
@@ -715,6 +718,11 @@ class GovernorConfig(_Table):
     # rad of q_v); the scenario "reach" (torque κ = 5) already removes 0.6 per ms, so
     # a step beyond twice the tick the κ_c were tuned at would overshoot its margin.
     dt_max: float = 2e-3
+    # 2 rad/s²: q_v brakes over the last ~0.1 rad (from the ~0.7 rad/s a random move
+    # cruises at), about the PD lag K_D/K_P·q̇ of joint 2; the free-space time-to-target
+    # fell from 2.24× to 1.96× the time-optimal bound (median; benches/tune_defaults.py:
+    # 1 and 3 rad/s² are slower, the landing wastes less than either).
+    deceleration: float = 2.0
 
 
 @dataclass

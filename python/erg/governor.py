@@ -69,7 +69,9 @@ class Governor:
         q_r: (nq,) target, rad (a copy).
         info: details of the last :meth:`step`: ``ok`` (True), ``dt_used`` (s, the
             step's dt clamped to ``config.governor.dt_max``), ``dt_clamped`` (whether it
-            was), ``delta`` (Δ, rad/s), ``rho`` (nq,),
+            was), ``delta`` (Δ, rad/s), ``step_scale`` (the fraction of the step
+            ``dt·Δ·ρ`` taken: below 1 where it would have spent more than the DSM's torque
+            margin, docs/method.md §3.3), ``rho`` (nq,),
             ``rho_parts`` (attraction, joint_range, repulsion, circulation: (nq,) each),
             ``rho_scale`` (σ, the factor ρ is the parts' sum times: see
             :func:`erg.navigation.speed_scale`), ``classes`` (Δ_c per class), ``limiting_class``, ``limiting_sample``,
@@ -111,6 +113,8 @@ class Governor:
         self.nq = robot.nq
         self._kp = np.array(self.config.gains.kp)
         self._kd = np.array(self.config.gains.kd)
+        self._kappa_torque = self.config.torque.kappa
+        self._deceleration = self.config.governor.deceleration
         self._tau_max = np.array(robot.tau_max)
         self._q_min, self._q_max = np.array(robot.q_min), np.array(robot.q_max)
         self._torque_clipped = np.zeros(self.nq)
@@ -146,17 +150,18 @@ class Governor:
 
     @staticmethod
     def _step_info(nf, delta, dsm_info, q_v, q_r, last_ik, dt_used, dt_clamped, elapsed: float,
-                   admissible: bool, still: float) -> dict[str, Any]:
+                   admissible: bool, still: float, step_scale: float) -> dict[str, Any]:
         """The :attr:`info` of a step from what it left: the field value, Δ and the DSM's
         info, the new q_v, the target, the last IK result, the dt used and whether it was
-        clamped, the step's wall time, whether the target is admissible and how long q_v
-        has been still."""
+        clamped, the step's wall time, whether the target is admissible, how long q_v
+        has been still and the fraction of the step taken."""
         at_target = bool((q_v == q_r).all())  # same shapes: no array_equal checks
         info = {
             "ok": True,
             "dt_used": dt_used,
             "dt_clamped": dt_clamped,
             "delta": delta,
+            "step_scale": step_scale,
             "rho": nf.rho,
             "rho_parts": {
                 "attraction": nf.attraction,
@@ -318,8 +323,10 @@ class Governor:
         call: ``robot.near_pairs``) and the dynamic safety margin Δ from the measured
         state (one Rust call, the GIL released), both on that copy, then
         ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
-        capped so that ``q_v`` never passes ``q_r``; within one step (σ·Δ·dt) of an
-        admissible target that no person's margin holds back, ``q_v`` lands on it exactly.
+        capped so that ``q_v`` never passes ``q_r`` and, on the way in, so that it brakes at
+        ``config.governor.deceleration``; within one step of an admissible target that no
+        person's margin holds back, ``q_v`` lands on it exactly. The whole step is shrunk
+        where it would spend more than the DSM's torque margin (``info["step_scale"]``).
         A ``dt`` above ``config.governor.dt_max`` (a late tick) is clamped to it: the
         reference was held while the loop was late, and one long step would jump it
         further than the Δ of this tick allows (``info["dt_clamped"]``).
@@ -368,15 +375,37 @@ class Governor:
         s = dt_used * delta * nf.scale
         e = q_r - q_v
         distance = math.sqrt(e @ e)
-        if s >= distance and self.field.target_admissible and not nf.held.any():
+        # The attraction moves q_v by w·e, the joint farthest from q_r at Δ (σ makes it so).
+        # On the way into the target (not a waypoint, which is passed through) it is slowed
+        # to √(2·a·|e|∞), a = `deceleration`: q_v comes to rest on q_r instead of stopping
+        # dead, so the arm is not left a PD lag behind, at speed, to swing in. Shrinking a
+        # step is always safe (any Δ' in [0, Δ] is).
+        far = float(np.abs(e).max(initial=0.0))
+        w = s / max(distance, self.field.eta)
+        braking = far > 0.0 and (q_r is self._q_r or np.array_equal(q_r, self._q_r))
+        w_in = dt_used * math.sqrt(2.0 * self._deceleration / far) if braking else math.inf
+        land = min(s / distance if distance > 0.0 else math.inf, w_in) >= 1.0
+        land = land and self.field.target_admissible and not nf.held.any()
+        if land:
             # Land: q_v is within one step of an admissible target and no person repels it.
             # Every other repulsion vanishes at q_r (target-relative margins), so q_r is the
             # field's equilibrium: finite-time, exact arrival.
-            q_v = q_r
+            step = e
         else:
-            # The attraction moves q_v by w·e; capped at e, so that q_v never passes q_r.
-            w = s / max(distance, self.field.eta)
-            q_v = q_v + (dt_used * delta) * nf.rho + (min(w, 1.0) - w) * e
+            # Capped at e too, so that q_v never passes q_r.
+            step = (dt_used * delta) * nf.rho + (min(w, w_in, 1.0) - w) * e
+        # The DSM judged the old q_v; the torque is commanded on the new one, K_P·step more
+        # (exactly, at the measured state). Shrink the step so that it spends at most the
+        # torque margin the DSM found (docs/method.md §3, the discrete step): the command
+        # then stays δ_τ inside ±τ_max whatever κ_torque is.
+        reach = float(np.abs(self._kp * step).max())
+        room = self.dsm.info["classes"]["torque"] / self._kappa_torque
+        step_scale = 1.0
+        if reach > max(room, 0.0):
+            step_scale = max(room, 0.0) / reach
+            q_v = q_v + step * step_scale
+        else:
+            q_v = q_r if land else q_v + step
         self._q_v = q_v
         if np.abs(q_v - self._still_since).max() > STALL_MOTION:
             self._still_since, self._still = q_v, 0.0
@@ -386,7 +415,7 @@ class Governor:
         # The info dict is built from these when read (q_v and q_r are never changed in
         # place, only replaced).
         self._last = (nf, delta, self.dsm.info, q_v, self._q_r, self.last_ik, dt_used, dt_clamped,
-                      time.perf_counter() - start, self.field.target_admissible, self._still)
+                      time.perf_counter() - start, self.field.target_admissible, self._still, step_scale)
         self._info = None
         return q_v.copy()
 

@@ -24,6 +24,7 @@ __all__ = [
     "ARRIVED_POSITION",
     "ARRIVED_SPEED",
     "time_optimal_bound",
+    "straight_path_bound",
     "random_targets",
     "Reach",
     "run_to_target",
@@ -56,6 +57,27 @@ def time_optimal_bound(q0, q1, dq_max, ddq_max=PANDA_ACCELERATION, dddq_max=PAND
     if Ruckig(n).calculate(inp, traj) not in (Result.Working, Result.Finished):
         raise ValueError("ruckig found no trajectory")
     return float(traj.duration)
+
+
+def straight_path_bound(robot, q0, q1, v_max: float = 1.7, omega_max: float = 2.5, samples: int = 400) -> float:
+    """A lower bound on the duration of any motion along the straight joint-space path from
+    ``q0`` to ``q1`` that keeps every joint speed within ``robot.dq_max`` and the
+    end-effector's speeds within ``v_max`` (m/s) and ``omega_max`` (rad/s); s.
+
+    The path speed ``ṡ`` (``q = q0 + s·(q1 − q0)``, ``s ∈ [0, 1]``) is at most
+    ``ṡ_max(s) = min(min_i dq_max_i/|Δq_i|, v_max/‖J_v Δq‖, omega_max/‖J_ω Δq‖)``; the bound is
+    ``∫ ds / ṡ_max(s)`` (trapezoidal over ``samples`` intervals), accelerations ignored.
+    The Cartesian limits are what the time-optimal joint bound does not see: where the hand
+    must turn far, this bound is the larger one and the governed arm (whose free-space path
+    is straight in joint space) cannot beat it.
+    """
+    q0, d = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float)
+    joint = float(np.max(np.abs(d) / np.asarray(robot.dq_max)))
+    slowness = []
+    for s in np.linspace(0.0, 1.0, samples + 1):
+        twist = robot.frame_jacobian(q0 + s * d) @ d
+        slowness.append(max(joint, math.sqrt(twist[:3] @ twist[:3]) / v_max, math.sqrt(twist[3:] @ twist[3:]) / omega_max))
+    return (math.fsum(slowness) - 0.5 * (slowness[0] + slowness[-1])) / samples  # trapezoids
 
 
 def random_targets(robot, n: int, seed: int, admissible, margin: float = 0.3) -> list[np.ndarray]:
