@@ -457,10 +457,10 @@ def test_step_info_and_two_crossings(gov):
     assert calls == ["field", "dsm"]
     info = gov.info
     assert info["delta"] >= 0.0
-    # q_v ← q_v + dt·Δ·ρ, the attraction's speed braked to √(2·a·|q_r − q_v|∞) (docs/method.md §3.3).
+    # q_v ← q_v + dt·Δ·ρ, Δ braked to √(2·a·|q_r − q_v|∞) on the way in (docs/method.md §3.3).
     delta, far = info["delta"], np.abs(gov.q_r - Q_START).max()
-    braked = min(delta, np.sqrt(2.0 * gov.config.governor.deceleration * far)) - delta
-    expected = Q_START + 1e-3 * (delta * info["rho"] + braked * info["rho_scale"] * info["rho_parts"]["attraction"])
+    speed = min(delta, np.sqrt(2.0 * gov.config.governor.deceleration * far))
+    expected = Q_START + 1e-3 * speed * info["rho"]
     assert info["step_scale"] == 1.0
     np.testing.assert_allclose(q_v, expected, atol=1e-15)
     assert set(info["classes"]) >= {"torque", "joint_position", "obstacles", "self_collision", "terminal"}

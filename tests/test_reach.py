@@ -218,7 +218,7 @@ def test_stalled_when_q_v_is_stuck_short_of_an_admissible_target():
     gov = erg.Governor(ROBOT, None, CFG)
     gov.reset(Q_START)
     gov.set_target(Q_START + 0.3)
-    info = {"classes": {}, "limiting_class": "terminal", "limiting_sample": 0, "limiting_pair": None,
+    info = {"classes": {"torque": 0.0}, "limiting_class": "terminal", "limiting_sample": 0, "limiting_pair": None,
             "compute_time": 1e-6}
 
     class Halted:

@@ -370,30 +370,30 @@ class Governor:
             self._last = None
             raise
 
-        # σ·Δ·dt: how far the attraction alone would move q_v this tick (ρ_att has norm 1
-        # beyond η).
-        s = dt_used * delta * nf.scale
         e = q_r - q_v
         distance = math.sqrt(e @ e)
-        # The attraction moves q_v by w·e, the joint farthest from q_r at Δ (σ makes it so).
-        # On the way into the target (not a waypoint, which is passed through) it is slowed
-        # to √(2·a·|e|∞), a = `deceleration`: q_v comes to rest on q_r instead of stopping
-        # dead, so the arm is not left a PD lag behind, at speed, to swing in. Shrinking a
-        # step is always safe (any Δ' in [0, Δ] is).
-        far = float(np.abs(e).max(initial=0.0))
-        w = s / max(distance, self.field.eta)
-        braking = far > 0.0 and (q_r is self._q_r or np.array_equal(q_r, self._q_r))
-        w_in = dt_used * math.sqrt(2.0 * self._deceleration / far) if braking else math.inf
-        land = min(s / distance if distance > 0.0 else math.inf, w_in) >= 1.0
-        land = land and self.field.target_admissible and not nf.held.any()
+        # On the way into an admissible target (not a waypoint, which is passed through, nor
+        # an inadmissible one, which is not landed on: q_v settles where ρ = 0) Δ is capped
+        # at √(2·a·|e|∞), a = `deceleration`: q_v comes to rest on q_r instead of stopping
+        # dead there, leaving the arm a PD lag behind, at speed, to swing in. The whole step
+        # shrinks (ρ's direction kept, so the field's equilibria stay), and any Δ' in [0, Δ]
+        # is safe.
+        speed = delta
+        if self.field.target_admissible and (q_r is self._q_r or np.array_equal(q_r, self._q_r)):
+            speed = min(delta, math.sqrt(2.0 * self._deceleration * float(np.abs(e).max(initial=0.0))))
+        # σ·Δ·dt: how far the attraction alone would move q_v this tick (ρ_att has norm 1
+        # beyond η).
+        s = dt_used * speed * nf.scale
+        land = s >= distance and self.field.target_admissible and not nf.held.any()
         if land:
             # Land: q_v is within one step of an admissible target and no person repels it.
             # Every other repulsion vanishes at q_r (target-relative margins), so q_r is the
             # field's equilibrium: finite-time, exact arrival.
             step = e
         else:
-            # Capped at e too, so that q_v never passes q_r.
-            step = (dt_used * delta) * nf.rho + (min(w, w_in, 1.0) - w) * e
+            # The attraction moves q_v by w·e; capped at e, so that q_v never passes q_r.
+            w = s / max(distance, self.field.eta)
+            step = (dt_used * speed) * nf.rho + (min(w, 1.0) - w) * e
         # The DSM judged the old q_v; the torque is commanded on the new one, K_P·step more
         # (exactly, at the measured state). Shrink the step so that it spends at most the
         # torque margin the DSM found (docs/method.md §3, the discrete step): the command
