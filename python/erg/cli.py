@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .progress import ProgressBar
+
 EXIT_VIOLATION = 1
 EXIT_BAD_INPUT = 2
 EXIT_STOPPED = 3
@@ -53,36 +55,6 @@ def _scenarios(args: argparse.Namespace) -> int:
     for name, description in table.items():
         print(f"{name:<{width}}  {description}")
     return 0
-
-
-class _ProgressBar:
-    """A plain-text progress bar on stderr: redrawn in place on a terminal, one line per
-    10 % otherwise (so that CI logs stay readable)."""
-
-    WIDTH = 30
-
-    def __init__(self, duration: float, verb: str = "simulated"):
-        self.duration = duration
-        self.verb = verb
-        self.tty = sys.stderr.isatty()
-        self.start = time.perf_counter()
-        self.last_decile = -1
-
-    def __call__(self, done: int, total: int) -> None:
-        frac = done / total
-        if not self.tty:
-            decile = int(frac * 10)
-            if decile == self.last_decile:
-                return
-            self.last_decile = decile
-        filled = int(frac * self.WIDTH)
-        line = (
-            f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {frac:4.0%}  "
-            f"{frac * self.duration:6.2f}/{self.duration:g} s {self.verb}  "
-            f"{time.perf_counter() - self.start:6.1f} s elapsed"
-        )
-        end = "\n" if not self.tty or done == total else ""
-        print(("\r" if self.tty else "") + line, end=end, file=sys.stderr, flush=True)
 
 
 def _format_margin(value: float | None, unit: str) -> str:
@@ -145,7 +117,7 @@ def _simulate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else Path("erg-out") / scenario.name
 
     t0 = time.perf_counter()
-    result = simulate(scenario, progress=_ProgressBar(scenario.duration), franka=args.franka)
+    result = simulate(scenario, progress=ProgressBar(scenario.duration), franka=args.franka)
     wall = time.perf_counter() - t0
     written = result.save(out)
     if not args.no_plots:
@@ -216,7 +188,7 @@ def _run(args: argparse.Namespace) -> int:
         robot = franka.Robot(args.robot_ip, franka.RealtimeConfig.kIgnore if args.ignore_realtime
                              else franka.RealtimeConfig.kEnforce)
         t0 = time.perf_counter()
-        result = run(scenario, robot, franka=franka, progress=_ProgressBar(scenario.duration, "run"),
+        result = run(scenario, robot, franka=franka, progress=ProgressBar(scenario.duration, "run"),
                      budget=args.budget * 1e-3, **({"clock": sim.clock} if args.fake else {}))
     except franka_errors(franka) as exc:
         hint = " (no real-time kernel? try --ignore-realtime)" if type(exc).__name__ == "RealtimeException" else ""
