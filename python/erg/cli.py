@@ -5,6 +5,7 @@ writes ``metrics.json``, ``log.npz`` and the plots (``--view``: and ``replay.htm
 ``erg run SCENARIO|FILE --robot-ip IP`` does the same on a Franka Panda (``erg.franka``;
 ``--fake``: on ``erg.fake_franka``);
 ``erg view DIR|LOG`` writes the 3-D replay of a saved run (``erg.replay``);
+``erg campaign [SPEC.toml] --episodes N`` runs a randomized campaign (``erg.campaign``);
 ``erg scenarios`` lists the built-in scenarios; ``erg demo`` prints the Panda's gravity
 torques and a timing line.
 
@@ -133,6 +134,43 @@ def _simulate(args: argparse.Namespace) -> int:
     return EXIT_VIOLATION if result.violations else 0
 
 
+def _campaign(args: argparse.Namespace) -> int:
+    from .campaign import load_spec, run_campaign
+
+    try:
+        spec = load_spec(args.spec)
+        if args.engine is not None:
+            spec["plant"]["engine"] = [args.engine]
+        if args.workers is not None and args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        out = Path(args.out)
+        bar = ProgressBar(args.episodes, "episodes done", unit="", digits=0)
+        t0 = time.perf_counter()
+        summary = run_campaign(spec, args.episodes, out, seed=args.seed, workers=args.workers, ray=args.ray,
+                               worst_count=args.worst, progress=bar)
+    except (ValueError, ImportError) as exc:
+        print(f"erg campaign: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"\nerg campaign: interrupted; the same command continues it from {args.out}/rows.jsonl",
+              file=sys.stderr)
+        return EXIT_STOPPED
+    wall = time.perf_counter() - t0
+    v = summary["violations"]
+    per_class = ", ".join(f"{name} {c['episodes']}" for name, c in v["by_class"].items() if c["episodes"])
+    ttt = summary["time_to_target"]
+    print(f"{summary['episodes']} episodes ({', '.join(f'{k} {n}' for k, n in summary['engines'].items())}) "
+          f"in {wall:.1f} s")
+    print(f"episodes with a violation: {v['episodes']}" + (f" ({per_class})" if per_class else ""))
+    print(f"expectation met (reach rate): {summary['reach_rate']:.1%}; time to target p50 "
+          + ("—" if ttt["p50"] is None else f"{ttt['p50']:.2f} s, p90 {ttt['p90']:.2f} s"))
+    for name, d in summary["min_distance"].items():
+        if d["min"] is not None:
+            print(f"min {name} distance {d['min']:.4f} m (episode {d['episode']})")
+    print(f"wrote rows, summary.json, histograms and {len(summary['worst'])} scenario files (worst/) to {out}")
+    return EXIT_VIOLATION if v["episodes"] else 0
+
+
 def _view(args: argparse.Namespace) -> int:
     from .replay import write_replay
 
@@ -250,6 +288,29 @@ def main(argv: list[str] | None = None) -> int:
                           "the torque rate limited to 1000 N·m/s")
     simulate.add_argument("--view", action="store_true", help="also write replay.html, an interactive 3-D replay")
     simulate.set_defaults(run=_simulate)
+
+    campaign = sub.add_parser(
+        "campaign",
+        help="run many randomized episodes: rows, summary.json, histograms, worst episodes as scenarios",
+        description="Draw episodes (scene, targets, people, plant mismatch) from a spec and one seed, "
+        "simulate each as erg simulate would, and write one row per episode (rows.jsonl, and rows.parquet "
+        "with pyarrow), summary.json, histograms and the worst episodes as scenario files. Run again with "
+        "the same arguments to continue an interrupted campaign. Exit code 1 if any episode violated a "
+        "hard limit, 2 on bad input, 3 if interrupted.",
+    )
+    campaign.add_argument("spec", metavar="SPEC.toml", nargs="?",
+                          help="a campaign spec (default: the built-in one, erg/campaign/default.toml)")
+    campaign.add_argument("--episodes", metavar="N", type=int, default=100, help="episodes (default 100)")
+    campaign.add_argument("--workers", metavar="K", type=int,
+                          help="local worker processes (default: one per core)")
+    campaign.add_argument("--ray", metavar="ADDRESS|local",
+                          help="run the episodes as Ray tasks: a cluster address, or local (pip install erg[cluster])")
+    campaign.add_argument("--out", metavar="DIR", default="erg-out/campaign", help="output folder (default erg-out/campaign)")
+    campaign.add_argument("--seed", metavar="S", type=int, default=0, help="the campaign's seed (default 0)")
+    campaign.add_argument("--worst", metavar="W", type=int, default=10,
+                          help="the W worst episodes are written as scenario files, besides every violating one")
+    campaign.add_argument("--engine", metavar="NAME", help="every episode on this engine (pinocchio or mujoco)")
+    campaign.set_defaults(run=_campaign)
 
     view = sub.add_parser("view", help="write replay.html, an interactive 3-D replay of a saved run",
                           description="Make a self-contained HTML replay (offline, one file) of a run "
