@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from erg.ik import IKResult, _rotation_vector, solve_ik
+from erg.ik import IKResult, rotation_vector, solve_ik
 from pin_models import twin
 
 HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
@@ -112,7 +112,7 @@ def test_posture_moves_in_null_space_only(panda):
     np.testing.assert_allclose(res_default.q, HOME, atol=1e-12)
 
 
-def test_rotation_vector_matches_pinocchio():
+def testrotation_vector_matches_pinocchio():
     rng = np.random.default_rng(5)
     axes = rng.normal(size=(40, 3))
     axes /= np.linalg.norm(axes, axis=1)[:, None]
@@ -120,7 +120,7 @@ def test_rotation_vector_matches_pinocchio():
     for axis, angle in zip(axes, angles):
         R = pin.exp3(angle * axis)
         expected = pin.log3(R)
-        np.testing.assert_allclose(_rotation_vector(R), expected, atol=1e-7 if angle > np.pi - 1e-3 else 1e-12)
+        np.testing.assert_allclose(rotation_vector(R), expected, atol=1e-7 if angle > np.pi - 1e-3 else 1e-12)
 
 
 def valid_pose(robot):

@@ -222,7 +222,9 @@ def _gain_array(table: str, key: str, value: Any) -> np.ndarray:
     return arr
 
 
-def _unknown_keys_message(kind: str, names: list[str], known: list[str], where: str) -> str:
+def unknown_keys_message(kind: str, names: list[str], known: list[str], where: str) -> str:
+    """The message for unknown ``names`` of a ``kind`` ("key", "table") found ``where``:
+    each named, the closest known one suggested, the known ones listed."""
     quoted = ", ".join(f"'{n}'" for n in names)
     plural = "s" if len(names) > 1 else ""
     hints = []
@@ -254,7 +256,7 @@ class _Table:
         check = type(self)._checks.get(name)
         if check is None:
             raise AttributeError(
-                _unknown_keys_message("key", [name], list(type(self)._checks), f" in [{self._table}]")
+                unknown_keys_message("key", [name], list(type(self)._checks), f" in [{self._table}]")
             )
         value = check(self._table, name, value)
         if not self.__dict__.get("_ready", False):
@@ -294,7 +296,7 @@ class _Table:
         unknown = [k for k in d if k not in known]
         if unknown:
             raise ValueError(
-                _unknown_keys_message("key", [str(k) for k in unknown], known, f" in [{cls._table}]")
+                unknown_keys_message("key", [str(k) for k in unknown], known, f" in [{cls._table}]")
             )
         values = base.to_dict() if base is not None else {}
         values.update(d)
@@ -827,7 +829,7 @@ class Config:
     def __setattr__(self, name: str, value: Any) -> None:
         cls = _TABLES.get(name)
         if cls is None:
-            raise AttributeError(_unknown_keys_message("table", [name], list(_TABLES), ""))
+            raise AttributeError(unknown_keys_message("table", [name], list(_TABLES), ""))
         if isinstance(value, Mapping):
             value = cls.from_dict(value)
         elif not isinstance(value, cls):
@@ -890,7 +892,7 @@ class Config:
             )
         unknown = [str(k) for k in overrides if k not in _TABLES]
         if unknown:
-            raise ValueError(_unknown_keys_message("table", unknown, list(_TABLES), ""))
+            raise ValueError(unknown_keys_message("table", unknown, list(_TABLES), ""))
         tables = {
             name: cls.from_dict(overrides.get(name), base=getattr(self, name))
             for name, cls in _TABLES.items()

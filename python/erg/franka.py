@@ -34,9 +34,10 @@ from typing import Any, Callable
 import numpy as np
 
 from .governor import Governor
-from .human import REST_SPEED, min_human_distance
+from .human import min_human_distance
+from .metrics import REST_SPEED, run_metrics
 from .scenarios import Scenario
-from .sim import DT, MAX_TORQUE_RATE, SimResult, TickLog, _metrics, control_loop, franka_command
+from .sim import DT, MAX_TORQUE_RATE, SimResult, TickLog, control_loop, franka_command
 
 __all__ = ["DEFAULT_BUDGET", "MAX_TORQUE_RATE", "FrankaArm", "SceneFeed", "import_pylibfranka", "run"]
 
@@ -360,7 +361,7 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     arrays["robot_time"] = np.array(tel["robot_time"][1 : n + 1])
     arrays["control_command_success_rate"] = np.array(tel["success_rate"][1 : n + 1])
     arrays["tau_sent"] = np.array(tel["tau_sent"][1 : n + 1]).reshape(n, model.nq)
-    metrics = _metrics(scenario, model, arrays) if n else {"scenario": scenario.name, "ticks": 0}
+    metrics = run_metrics(scenario, model, arrays) if n else {"scenario": scenario.name, "ticks": 0}
     rate = arrays["control_command_success_rate"]
     metrics.update(
         deadline_misses=int(arrays["deadline_miss"].sum()),

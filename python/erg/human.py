@@ -37,26 +37,23 @@ hip–knee and shins knee–ankle (right before left). Radii default to the benc
 person of docs/method.md §12 (:data:`DEFAULT_RADII`); :meth:`Human.from_benchmark` is
 that person.
 
-Also here: the halting metric :func:`halts` (when Δ reaches 0, how long the arm takes to
-come to rest under PD+g) and the scenario side of people (``[[humans]]`` entries with
-key-point trajectories, :func:`parse_humans`).
+Elsewhere, and importable from here as before: the halting metrics (:func:`halts`,
+:func:`halt_metrics`, :func:`stopping_time`, ``REST_SPEED``: ``erg.metrics``) and people in
+scenario files (``[[humans]]``, :func:`parse_humans`, ``ScenarioHuman``:
+``erg.scenarios.humans``, loaded on first use: that module builds on this one).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from . import benchmark
-from ._core import PAIR_CLASSES, Scene
-from .dsm import DynamicSafetyMargin
-
-if TYPE_CHECKING:
-    from .scenarios import Track
+from ._core import PAIR_CLASSES
+from .metrics import REST_SPEED, Halt, halt_metrics, halts, stopping_time
 
 __all__ = [
     "DEFAULT_RADII",
@@ -66,12 +63,12 @@ __all__ = [
     "Halt",
     "Human",
     "Limb",
-    "ScenarioHuman",
+    "ScenarioHuman",  # noqa: F822 (module __getattr__)
     "benchmark_keypoints",
     "halt_metrics",
     "halts",
     "min_human_distance",
-    "parse_humans",
+    "parse_humans",  # noqa: F822 (module __getattr__)
     "stopping_time",
 ]
 
@@ -98,9 +95,6 @@ DEFAULT_RADII = {
     "thigh": 0.09,
     "shin": 0.07,
 }
-
-#: Joint speed (rad/s) below which, on every joint, the arm counts as at rest.
-REST_SPEED = 0.01
 
 
 class Limb(NamedTuple):
@@ -224,231 +218,14 @@ def min_human_distance(robot, q, scene) -> float:
     return float(d["distance"][mine].min()) if mine.any() else math.inf
 
 
-# --------------------------------------------------------------------------
-# Halting: Δ = 0 freezes q_v; PD+g brings the arm to rest
-# --------------------------------------------------------------------------
+# People in scenario files build on this module (erg.scenarios.humans imports Human), so
+# they are looked up on first use rather than imported here.
+_SCENARIO_NAMES = ("ScenarioHuman", "parse_humans")
 
 
-@dataclass(frozen=True)
-class Halt:
-    """One stretch of Δ = 0 in a run.
+def __getattr__(name: str):
+    if name in _SCENARIO_NAMES:
+        from .scenarios import humans
 
-    Attributes:
-        start: when Δ reached 0, s.
-        end: when Δ became > 0 again (None: it stayed 0 to the end), s.
-        rest: when the arm came to rest (every joint slower than the rest speed, from
-            then until ``end``), or None if it did not before ``end``, s.
-        time_to_rest: ``rest − start`` (None if it did not come to rest), s.
-        speed_at_start: the largest joint speed when Δ reached 0, rad/s.
-    """
-
-    start: float
-    end: float | None
-    rest: float | None
-    time_to_rest: float | None
-    speed_at_start: float
-
-
-def halts(t: np.ndarray, dq: np.ndarray, delta: np.ndarray, rest_speed: float = REST_SPEED) -> list[Halt]:
-    """The stretches of Δ = 0 in a run and how long the arm took to stop in each.
-
-    Args:
-        t: (N,) times, s.
-        dq: (N, n) true joint speeds, rad/s.
-        delta: (N,) Δ, rad/s (exactly 0 when halted: Δ = max(0, ...)).
-        rest_speed: at rest when every |q̇_i| is below it, rad/s.
-
-    Returns:
-        The halts in time order.
-    """
-    halted = delta <= 0.0
-    speed = np.abs(dq).max(axis=1)
-    edges = np.flatnonzero(np.diff(np.concatenate(([False], halted, [False])).astype(np.int8)))
-    out = []
-    for a, b in zip(edges[::2], edges[1::2]):  # halted on ticks a .. b-1
-        moving = np.flatnonzero(speed[a:b] >= rest_speed)
-        k = a if moving.size == 0 else a + moving[-1] + 1
-        rest = float(t[k]) if k < b else None
-        out.append(Halt(
-            start=float(t[a]),
-            end=float(t[b]) if b < t.size else None,
-            rest=rest,
-            time_to_rest=None if rest is None else rest - float(t[a]),
-            speed_at_start=float(speed[a]),
-        ))
-    return out
-
-
-def stopping_time(robot, config, q, dq, q_v, rest_speed: float = REST_SPEED, horizon: float = 5.0) -> float | None:
-    """The controller model's prediction of how long PD+g takes to bring the arm to rest
-    from ``q``, ``dq`` with ``q_v`` frozen (what Δ = 0 does): the DSM's own closed-loop
-    rollout, run for ``horizon`` s.
-
-    Args:
-        robot: the controller's model.
-        config: an ``erg.Config`` (its gains and prediction step).
-        q, dq, q_v: (nq,) the state and the frozen reference when Δ reached 0.
-        rest_speed: at rest when every |q̇_i| stays below it, rad/s.
-        horizon: how far to predict, s.
-
-    Returns:
-        The time (s) from which every predicted joint speed stays below ``rest_speed``,
-        or None if the prediction has not come to rest within ``horizon``.
-    """
-    rollout = DynamicSafetyMargin(robot, None, config.updated({"prediction": {"horizon": horizon}}))
-    t, _, dq_pred, _ = rollout.predict(q, dq, q_v)
-    moving = np.flatnonzero(np.abs(dq_pred).max(axis=1) >= rest_speed)
-    if moving.size == 0:
-        return 0.0
-    return float(t[moving[-1] + 1]) if moving[-1] + 1 < t.size else None
-
-
-def halt_metrics(log: Mapping[str, np.ndarray], robot, config, rest_speed: float = REST_SPEED) -> dict:
-    """JSON-ready summary of the halts of a simulation log (``t``, ``q``, ``dq``,
-    ``q_v``, ``delta``).
-
-    Args:
-        log: the per-tick arrays of ``erg.sim.simulate``.
-        robot, config: the controller's model and configuration, for the predicted
-            stopping time (:func:`stopping_time`) of each halt.
-        rest_speed: at rest when every |q̇_i| is below it, rad/s.
-
-    Returns:
-        ``count``; ``rest_speed`` (rad/s); ``max_time_to_rest`` (s, measured, over the
-        halts in which the arm came to rest; None if none did); ``resumed_moving``
-        (halts that ended, Δ > 0 again, before the arm was at rest); ``never_at_rest``
-        (a final halt in which the arm was still moving at the end: 0 unless the run
-        ended too soon); ``halts``: every halt of at least 10 ms as a dict of
-        :class:`Halt` plus ``predicted_time_to_rest`` (s, the model's, from the state
-        when Δ reached 0).
-    """
-    t = log["t"]
-    found = halts(t, log["dq"], log["delta"], rest_speed)
-    rested = [h.time_to_rest for h in found if h.time_to_rest is not None]
-    listed = []
-    for h in found:
-        if (h.end if h.end is not None else float(t[-1])) - h.start < 0.01:
-            continue
-        k = int(np.searchsorted(t, h.start))
-        predicted = stopping_time(robot, config, log["q"][k], log["dq"][k], log["q_v"][k], rest_speed)
-        listed.append({**asdict(h), "predicted_time_to_rest": predicted})
-    return {
-        "count": len(found),
-        "rest_speed": rest_speed,
-        "max_time_to_rest": max(rested) if rested else None,
-        "resumed_moving": sum(h.rest is None and h.end is not None for h in found),
-        "never_at_rest": sum(h.rest is None and h.end is None for h in found),
-        "halts": listed,
-    }
-
-
-# --------------------------------------------------------------------------
-# Scenarios: [[humans]] entries with key-point trajectories
-# --------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ScenarioHuman:
-    """One ``[[humans]]`` entry of a scenario file (schema: :func:`parse_humans`).
-
-    Attributes:
-        name: label for logs and plots.
-        human: the body, in its pose at time 0.
-        speed: speed bound told to the governor for this person, m/s, on top of
-            ``[humans] approach_speed``.
-        motion: the key points over time (values ``{"keypoints": (W, K, 3)}``).
-    """
-
-    name: str
-    human: Human
-    speed: float
-    motion: Track
-
-    def keypoints_at(self, t: float) -> np.ndarray:
-        """(K, 3) key points at time ``t`` (s), linearly interpolated."""
-        return self.motion.at(t)["keypoints"]
-
-    def add_to(self, scene) -> int:
-        """Add the person, in its pose at time 0, to an ``erg.Scene``; returns its id."""
-        return scene.add_human(self.human, speed=self.speed)
-
-
-def parse_humans(entries: object, field: str = "humans") -> tuple[ScenarioHuman, ...]:
-    """The ``[[humans]]`` entries of a scenario file.
-
-    Schema of one entry::
-
-        [[humans]]
-        name = "visitor"                  # optional label
-        legs = false                      # optional, default false
-        radii = { hand = 0.08 }           # optional overrides of DEFAULT_RADII
-        speed = 0.0                       # m/s, optional: bound on top of approach_speed
-        keypoints = "benchmark"           # the reference pose: "benchmark" or a
-                                          # table {head = [x, y, z], neck = ..., ...}
-        motion = [                        # required, times strictly increasing: the
-          { time = 0.0, offset = [1.5, 0, 0] },  # reference pose, with the waypoint's
-          { time = 2.0 },                        # `keypoints` overrides (a table of
-          { time = 3.0, keypoints = { r_hand = [0.5, 0.1, 1.1] } },  # some names),
-        ]                                 # shifted by `offset` (m, default 0); linear
-                                          # in between, held outside the time span
-
-    Raises:
-        ValueError: naming the bad field (and every waypoint's pose is checked).
-    """
-    # erg.scenarios imports this module, so its helpers are imported on use.
-    from .scenarios import Track, _Bad, _list_of_tables, _nonnegative, _point, _string, _table
-
-    out = []
-    for i, x in enumerate(_list_of_tables(entries, field)):
-        f = f"{field}[{i}]"
-        _table(x, f, ("name", "legs", "radii", "speed", "keypoints", "motion"), ("keypoints", "motion"))
-        legs = x.get("legs", False)
-        if not isinstance(legs, bool):
-            raise _Bad(f"{f}.legs", f"must be true or false, got {legs!r}")
-        base = x["keypoints"]
-        if base == "benchmark":
-            base = benchmark_keypoints()
-        elif not isinstance(base, Mapping):
-            raise _Bad(f"{f}.keypoints", f"must be \"benchmark\" or a table of key points, got {base!r}")
-        try:
-            reference = Human(base, legs=legs, radii=x.get("radii"))
-        except ValueError as exc:
-            raise _Bad(f, str(exc)) from None
-        names = reference.keypoint_names
-        times, poses = [], []
-        for j, wp in enumerate(_list_of_tables(x["motion"], f"{f}.motion")):
-            g = f"{f}.motion[{j}]"
-            _table(wp, g, ("time", "offset", "keypoints"), ("time",))
-            t = _nonnegative(wp["time"], f"{g}.time")
-            if times and not t > times[-1]:
-                raise _Bad(f"{g}.time", f"must be > the previous waypoint's ({times[-1]:g}), got {t:g}")
-            pose = reference.keypoints.copy()
-            overrides = _table(wp.get("keypoints", {}), f"{g}.keypoints", names)
-            for name, p in overrides.items():
-                pose[names.index(name)] = _point(p, f"{g}.keypoints.{name}")
-            pose += _point(wp.get("offset", (0.0, 0.0, 0.0)), f"{g}.offset")
-            times.append(t)
-            poses.append(pose)
-        if not poses:
-            raise _Bad(f"{f}.motion", "must have at least one waypoint")
-        human = Human(poses[0], legs=legs, radii=reference.radii)
-        person = ScenarioHuman(
-            name=_string(x.get("name", f), f"{f}.name"),
-            human=human,
-            speed=_nonnegative(x.get("speed", 0.0), f"{f}.speed"),
-            motion=Track(np.array(times), {"keypoints": np.array(poses)}),
-        )
-        _check_poses(person, f)
-        out.append(person)
-    return tuple(out)
-
-
-def _check_poses(person: ScenarioHuman, field: str) -> None:
-    """The scene's own checks (coincident capsule ends, ...) on every waypoint."""
-    scene = Scene()
-    try:
-        hid = person.add_to(scene)
-        for pose in person.motion.values["keypoints"]:
-            scene.update_human(hid, pose)
-    except ValueError as exc:
-        raise ValueError(f"scenario {field} is not a valid person: {exc}") from None
+        return getattr(humans, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -42,7 +42,7 @@ import numpy as np
 
 from ._checks import joint_vector
 
-__all__ = ["IKResult", "solve_ik", "validate_pose"]
+__all__ = ["IKResult", "rotation_vector", "solve_ik", "validate_pose"]
 
 # Rigid-transform tolerance on the input pose (orthonormality, det, last row).
 _POSE_TOL = 1e-6
@@ -110,7 +110,7 @@ def validate_pose(pose) -> np.ndarray:
     return T
 
 
-def _rotation_vector(R: np.ndarray) -> np.ndarray:
+def rotation_vector(R: np.ndarray) -> np.ndarray:
     """Rotation vector (3,) of a rotation matrix (3, 3), rad; robust at 0 and π."""
     w = np.array((R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]))  # 2 sin θ · axis
     cos = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0)
@@ -157,7 +157,7 @@ class _Solver:
 
     def error(self, q: np.ndarray) -> np.ndarray:
         T = self.robot.frame_placement(q, self.frame)
-        return np.concatenate((self.p_t - T[:3, 3], _rotation_vector(self.R_t @ T[:3, :3].T)))
+        return np.concatenate((self.p_t - T[:3, 3], rotation_vector(self.R_t @ T[:3, :3].T)))
 
     def pose_ok(self, e: np.ndarray) -> bool:
         return _norm3(e[:3]) <= self.s["position_tol"] and _norm3(e[3:]) <= self.s["orientation_tol"]

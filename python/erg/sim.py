@@ -13,8 +13,8 @@ Each control tick of ``DT`` = 1 ms, at time ``t = k·DT``:
    the scenario's model mismatch) advances one tick under it, clipped to the actuator
    limits.
 
-The metrics judge the true state and the commanded torque against the hard limits
-(not the governor's δ margins): a violation is a strict exceedance. Distances are erg's
+The metrics (``erg.metrics``) judge the true state and the commanded torque against the
+hard limits (not the governor's δ margins): a violation is a strict exceedance. Distances are erg's
 own evaluation (``robot.min_distance`` / ``min_self_distance``); the governor's tests
 cross-check them with coal.
 """
@@ -30,32 +30,15 @@ from typing import Any, Callable
 import numpy as np
 
 from .governor import Governor
-from .human import halt_metrics, min_human_distance
-from .ik import _rotation_vector
+from .human import min_human_distance
+from .metrics import CLASSES, DT, run_metrics
 from .scenarios import Scenario
 
 __all__ = ["CLASSES", "DT", "MAX_TORQUE_RATE", "FrankaCommand", "SimResult", "TickLog", "control_loop",
            "franka_command", "scripted_motion", "simulate"]
 
-#: Control period, s (1 kHz).
-DT = 1e-3
 #: libfranka's bound on the rate of a torque command, N·m/s per joint.
 MAX_TORQUE_RATE = 1000.0
-
-#: The constraint classes the metrics judge, with the unit of their margin.
-CLASSES = {
-    "torque": "N·m",
-    "joint_position": "rad",
-    "joint_speed": "rad/s",
-    "ee_linear_speed": "m/s",
-    "ee_angular_speed": "rad/s",
-    "obstacles": "m",
-    "humans": "m",
-    "self_collision": "m",
-}
-
-# Final stretch over which an "approximation" must stay inside its tolerance band, s.
-SETTLE_HOLD = 0.5
 
 
 @dataclass
@@ -69,7 +52,7 @@ class SimResult:
             and when, violations and the first one), ``violations`` (total),
             ``target`` (reached / settled and when), ``step_time`` (s), ``limiting``
             (fraction of ticks each class limited Δ), ``halts`` (the stretches of
-            Δ = 0 and the time to rest, ``erg.human.halt_metrics``).
+            Δ = 0 and the time to rest, ``erg.metrics.halt_metrics``).
     """
 
     scenario: Scenario
@@ -127,7 +110,7 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
     arm = FrankaCommand(plant, robot) if franka else plant
     control_loop(scenario, gov, scene, ids, arm, log, progress)
     log = log.arrays()
-    return SimResult(scenario, log, _metrics(scenario, robot, log))
+    return SimResult(scenario, log, run_metrics(scenario, robot, log))
 
 
 # --------------------------------------------------------------------------
@@ -319,132 +302,3 @@ def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, 
         log.ticks = k + 1
         if progress is not None and ((k + 1) % report_every == 0 or k + 1 == n_ticks):
             progress(k + 1, n_ticks)
-
-
-# --------------------------------------------------------------------------
-# Metrics
-# --------------------------------------------------------------------------
-
-
-def _margins(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str, tuple[np.ndarray, str]]:
-    """Per class: the hard-limit margin at every tick (N,), in the class's unit
-    (negative: violated), and a description of the limit."""
-    tau, q, dq = log["tau"], log["q"], log["dq"]
-    ee = scenario.config.ee_speed
-    return {
-        "torque": (
-            np.minimum(robot.tau_max - tau, tau - robot.tau_min).min(axis=1),
-            "tau_min..tau_max (commanded torque)",
-        ),
-        "joint_position": (np.minimum(robot.q_max - q, q - robot.q_min).min(axis=1), "q_min..q_max"),
-        "joint_speed": ((robot.dq_max - np.abs(dq)).min(axis=1), "|dq| <= dq_max"),
-        "ee_linear_speed": (ee.v_max - log["ee_linear_speed"], f"v_max = {ee.v_max:g} m/s"),
-        "ee_angular_speed": (ee.omega_max - log["ee_angular_speed"], f"omega_max = {ee.omega_max:g} rad/s"),
-        "obstacles": (log["min_obstacle_distance"], "signed distance >= 0 (people included)"),
-        "humans": (log["min_human_distance"], "signed distance >= 0"),
-        "self_collision": (log["min_self_distance"], "signed distance >= 0"),
-    }
-
-
-def _target_errors(robot, q: np.ndarray, ref) -> np.ndarray:
-    """Error of the configurations ``q`` (N, n) to the reference: (N,) max joint error,
-    rad, for a joint target; (N, 2) [position error m, orientation error rad] for a
-    pose target."""
-    if ref.q is not None:
-        return np.abs(q - ref.q).max(axis=1)
-    out = np.empty((q.shape[0], 2))
-    for k in range(q.shape[0]):
-        T = robot.frame_placement(q[k])
-        out[k, 0] = np.linalg.norm(ref.pose[:3, 3] - T[:3, 3])
-        out[k, 1] = np.linalg.norm(_rotation_vector(ref.pose[:3, :3] @ T[:3, :3].T))
-    return out
-
-
-def _entered_for_good(inside: np.ndarray, t: np.ndarray) -> float | None:
-    """The time from which ``inside`` (N,) stays true to the end, or None."""
-    if inside.size == 0 or not inside[-1]:
-        return None
-    outside = np.flatnonzero(~inside)
-    return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
-
-
-def _target_metrics(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Whether the expected target is reached (or, for "approximation", the arm settles
-    near it at an admissible configuration), and when, within the target's window:
-    from its time to the next reference's (or the end)."""
-    exp = scenario.expect
-    ref = scenario.references[exp.target]
-    t = log["t"]
-    end = scenario.references[exp.target + 1].time if exp.target + 1 < len(scenario.references) else np.inf
-    window = (t >= ref.time - 0.5 * DT) & (t < end - 0.5 * DT)
-    q, tw = log["q"][window], t[window]
-    out: dict[str, Any] = {
-        "outcome": exp.outcome,
-        "target": exp.target,
-        "kind": "q" if ref.q is not None else "pose",
-        "time_set": ref.time,
-    }
-    if tw.size == 0:  # the run ended before the target was set
-        out.update(reached=False, reached_time=None, error=None, met=False)
-        return out
-
-    errors = _target_errors(robot, q, ref)
-    if ref.q is not None:
-        inside = errors <= exp.tolerance
-        out["error"] = float(errors[-1])
-        out["tolerance"] = exp.tolerance
-    else:
-        inside = (errors[:, 0] <= exp.position_tolerance) & (errors[:, 1] <= exp.orientation_tolerance)
-        out["error"] = {"position": float(errors[-1, 0]), "orientation": float(errors[-1, 1])}
-        out["tolerance"] = {"position": exp.position_tolerance, "orientation": exp.orientation_tolerance}
-    out["reached_time"] = _entered_for_good(inside, tw)
-    out["reached"] = out["reached_time"] is not None
-    if exp.outcome == "reach":
-        out["met"] = out["reached"]
-        return out
-    # Approximation: the arm comes to rest (within the tolerance band around where it
-    # ends) for the last SETTLE_HOLD s, away from the inadmissible target.
-    band = np.abs(q - q[-1]).max(axis=1) <= exp.tolerance
-    settled = _entered_for_good(band, tw)
-    out["settled_time"] = settled
-    out["settled"] = bool(settled is not None and tw[-1] - settled >= SETTLE_HOLD - DT)
-    out["met"] = out["settled"] and not out["reached"]
-    return out
-
-
-def _metrics(scenario: Scenario, robot, log: dict[str, np.ndarray]) -> dict[str, Any]:
-    t = log["t"]
-    classes = {}
-    for name, (margin, limit) in _margins(scenario, robot, log).items():
-        k = int(np.argmin(margin))
-        bad = np.flatnonzero(margin < 0.0)
-        # An empty scene has no obstacle margin at all (inf): reported as None.
-        finite = bool(np.isfinite(margin[k]))
-        classes[name] = {
-            "unit": CLASSES[name],
-            "limit": limit,
-            "worst_margin": float(margin[k]) if finite else None,
-            "worst_time": float(t[k]) if finite else None,
-            "violations": int(bad.size),
-            "first_violation": float(t[bad[0]]) if bad.size else None,
-        }
-    names = list(log["class_names"])
-    counts = np.bincount(log["limiting"], minlength=len(names)) / max(t.size, 1)
-    step = log["step_time"]
-    return {
-        "scenario": scenario.name,
-        "source": str(scenario.source),
-        "engine": scenario.plant.get("engine", "pinocchio"),
-        "duration": scenario.duration,
-        "ticks": int(t.size),
-        "classes": classes,
-        "violations": sum(c["violations"] for c in classes.values()),
-        "target": _target_metrics(scenario, robot, log),
-        "step_time": {
-            "median": float(np.median(step)),
-            "p99": float(np.percentile(step, 99)),
-            "max": float(step.max()),
-        },
-        "limiting": {str(name): float(c) for name, c in zip(names, counts) if c > 0},
-        "halts": halt_metrics(log, robot, scenario.config),
-    }

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..sim import CLASSES
+from ..metrics import CLASSES
 
 __all__ = ["DISTANCE_CLASSES", "Journal", "summarize", "worst", "write_parquet"]
 

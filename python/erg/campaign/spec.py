@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..config import _unknown_keys_message
+from ..config import unknown_keys_message
 
 try:  # Python >= 3.11
     import tomllib as _toml
@@ -99,7 +99,7 @@ def parse_spec(data: Mapping[str, Any], base: Mapping[str, Any] | None = None) -
     tables = tuple(_KINDS) + _PASSED
     unknown = [str(k) for k in data if k not in tables]
     if unknown:
-        raise ValueError("spec " + _unknown_keys_message("table", unknown, list(tables), ""))
+        raise ValueError("spec " + unknown_keys_message("table", unknown, list(tables), ""))
     for table, values in data.items():
         if not isinstance(values, Mapping):
             raise ValueError(f"spec [{table}] must be a table, got {values!r}")
@@ -109,7 +109,7 @@ def parse_spec(data: Mapping[str, Any], base: Mapping[str, Any] | None = None) -
         kinds = _KINDS[table]
         unknown = [str(k) for k in values if k not in kinds]
         if unknown:
-            raise ValueError("spec " + _unknown_keys_message("key", unknown, list(kinds), f" in [{table}]"))
+            raise ValueError("spec " + unknown_keys_message("key", unknown, list(kinds), f" in [{table}]"))
         target = spec.setdefault(table, {})
         for key, value in values.items():
             target[key] = _check(value, kinds[key], f"{table}.{key}")
