@@ -12,7 +12,7 @@ import pytest
 from erg import cli
 from erg.campaign import episode_scenario, episode_text, load_spec, parse_spec, run_campaign
 from erg.campaign import executors
-from erg.campaign.episode import flatten
+from erg.campaign.episode import contact, flatten
 from erg.scenarios import load
 from erg.sim import simulate
 
@@ -63,7 +63,7 @@ def test_outputs(two_workers):
     row = _rows(out)[0]
     # Every metric of metrics.json is a column.
     for key in ("classes.torque.worst_margin", "classes.obstacles.violations", "target.met",
-                "halts.count", "violations", "engine", "ticks"):
+                "halts.count", "violations", "engine", "ticks", "contact.time"):
         assert key in row
     assert sorted(p.name for p in out.glob("hist_*.png"))
     worst = sorted((out / "worst").glob("episode-*.toml"))
@@ -131,6 +131,16 @@ def test_cli_without_pyarrow_writes_jsonl(tmp_path, monkeypatch, capsys):
     assert len((tmp_path / "c" / "rows.jsonl").read_text().splitlines()) == 2
     assert not (tmp_path / "c" / "rows.parquet").exists()
     assert "2 episodes (pinocchio 2)" in capsys.readouterr().out
+
+
+def test_contact_says_what_the_arm_was_doing():
+    t = np.arange(10) * 1e-3
+    log = {"t": t, "dq": np.zeros((10, 7)), "delta": np.array([1.0, 1, 0, 0, 0, 0, 0, 1, 1, 1]),
+           "min_obstacle_distance": np.array([0.1, 0.1, 0.05, 0.01, 0.0, -0.01, -0.02, 0.0, 0.1, 0.1])}
+    log["dq"][5, 3] = 0.002
+    assert contact(log) == {"contact.time": 0.005, "contact.arm_speed": 0.002, "contact.halted_for": 0.003}
+    log["min_obstacle_distance"][:] = 0.1
+    assert contact(log)["contact.time"] is None
 
 
 @pytest.mark.parametrize("text, message", [

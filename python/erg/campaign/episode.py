@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from ..scenarios import Scenario, parse
@@ -23,7 +24,7 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10 fallback
     import tomli as _toml  # type: ignore[no-redef]
 
-__all__ = ["episode_name", "episode_scenario", "episode_text", "flatten", "run_episode"]
+__all__ = ["contact", "episode_name", "episode_scenario", "episode_text", "flatten", "run_episode"]
 
 
 def episode_name(index: int) -> str:
@@ -58,6 +59,22 @@ def flatten(metrics: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return row
 
 
+def contact(log: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The first tick at which the arm touches an obstacle or a person (a distance
+    violation), and what the arm was doing: ``contact.time`` (s), ``contact.arm_speed``
+    (rad/s, its fastest joint), ``contact.halted_for`` (s of Δ = 0 up to it); all None
+    without contact. A contact with the arm at rest after a halt is an obstacle or a
+    person moving into the stopped arm, which no reference governor can prevent."""
+    touching = np.flatnonzero(log["min_obstacle_distance"] < 0.0)
+    if touching.size == 0:
+        return {"contact.time": None, "contact.arm_speed": None, "contact.halted_for": None}
+    k = int(touching[0])
+    moving = np.flatnonzero(log["delta"][: k + 1] > 0.0)
+    start = 0 if moving.size == 0 else int(moving[-1]) + 1
+    return {"contact.time": float(log["t"][k]), "contact.arm_speed": float(np.abs(log["dq"][k]).max()),
+            "contact.halted_for": float(log["t"][k] - log["t"][start]) if start <= k else 0.0}
+
+
 def run_episode(spec: dict[str, Any], seed: int, index: int) -> dict[str, Any]:
     """Draw and simulate episode ``index``: its row.
 
@@ -70,11 +87,13 @@ def run_episode(spec: dict[str, Any], seed: int, index: int) -> dict[str, Any]:
         ``index``, ``seed``, what was drawn (``erg.campaign.sampling.sample_episode``'s
         info), ``wall_time`` (s, the whole episode), and every metric of ``erg simulate``'s
         ``metrics.json``, flattened (:func:`flatten`: ``classes.obstacles.worst_margin``,
-        ``target.reached_time``, ``halts.halts`` as JSON text, ...).
+        ``target.reached_time``, ``halts.halts`` as JSON text, ...), and the first
+        contact (:func:`contact`).
     """
     from ..sim import simulate  # the governor and the plant: what a worker needs, not a reader
 
     t0 = time.perf_counter()
     text, info = episode_text(spec, seed, index)
     result = simulate(episode_scenario(text, index))
-    return {"index": index, "seed": seed, **info, "wall_time": time.perf_counter() - t0, **flatten(result.metrics)}
+    return {"index": index, "seed": seed, **info, "wall_time": time.perf_counter() - t0, **flatten(result.metrics),
+            **contact(result.log)}

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..metrics import CLASSES
+from ..metrics import CLASSES, REST_SPEED
 
 __all__ = ["DISTANCE_CLASSES", "Journal", "summarize", "worst", "write_parquet"]
 
@@ -102,7 +102,13 @@ def _violations(rows: list[dict[str, Any]]) -> dict[str, Any]:
         hit = [r["index"] for r in rows if r[f"classes.{name}.violations"] > 0]
         by_class[name] = {"episodes": len(hit), "ticks": sum(r[f"classes.{name}.violations"] for r in rows),
                           "which": hit[:100]}
-    return {"episodes": sum(r["violations"] > 0 for r in rows), "by_class": by_class}
+    touched = [r for r in rows if r["contact.time"] is not None]
+    # The arm at rest after a halt: the obstacle or person came to it (README: "a person can
+    # still walk into a stopped arm"); the others are the governor's to answer for.
+    stopped = [r["index"] for r in touched if r["contact.halted_for"] > 0.0 and r["contact.arm_speed"] < REST_SPEED]
+    return {"episodes": sum(r["violations"] > 0 for r in rows), "by_class": by_class,
+            "contacts": {"episodes": len(touched), "arm_at_rest_after_halt": len(stopped),
+                         "arm_moving": [r["index"] for r in touched if r["index"] not in stopped][:100]}}
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -110,8 +116,10 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
     Returns:
         ``episodes``; ``engines`` (episodes per engine); ``violations`` (episodes with
-        any, and per class the episodes, the violating ticks and up to 100 episode
-        indices), and the same for the episodes ``within_bounds``; ``reach_rate`` (the
+        any; per class the episodes, the violating ticks and up to 100 episode indices;
+        ``contacts``: the episodes in which the arm touched an obstacle or a person, how
+        many with the arm at rest after a halt — the obstacle came to the stopped arm —
+        and up to 100 of the others), and the same for the episodes ``within_bounds``; ``reach_rate`` (the
         fraction of episodes whose expectation was met: target reached, or for an
         inadmissible one, settled at an approximation) with its parts
         (``targets``); ``time_to_target`` (s from a reached target's setting to its
