@@ -133,6 +133,19 @@ def test_cli_without_pyarrow_writes_jsonl(tmp_path, monkeypatch, capsys):
     assert "2 episodes (pinocchio 2)" in capsys.readouterr().out
 
 
+def test_an_engine_not_installed_is_left_out(monkeypatch):
+    import importlib.util
+
+    from erg.campaign.run import available_engines
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "mujoco" else real(name, *a))
+    spec, missing = available_engines(load_spec())
+    assert spec["plant"]["engine"] == ["pinocchio"] and missing == ["mujoco"]
+    with pytest.raises(ValueError, match="not installed"):
+        available_engines(parse_spec({"plant": {"engine": "mujoco"}}))
+
+
 def test_contact_says_what_the_arm_was_doing():
     t = np.arange(10) * 1e-3
     log = {"t": t, "dq": np.zeros((10, 7)), "delta": np.array([1.0, 1, 0, 0, 0, 0, 0, 1, 1, 1]),
