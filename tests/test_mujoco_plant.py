@@ -26,7 +26,8 @@ try:
 except ImportError:
     mujoco = None
 else:
-    from erg.mujoco_plant import AGREEMENT_TOLERANCE, MujocoPlant, _check_against_erg, gravity, mass_matrix
+    from erg.mujoco_plant import (AGREEMENT_TOLERANCE, MujocoDistances, MujocoPlant, _check_against_erg, gravity,
+                                  mass_matrix)
 
 needs_mujoco = pytest.mark.skipif(mujoco is None, reason="the optional mujoco package is not installed "
                                   "(pip install erg[mujoco])")
@@ -238,3 +239,45 @@ def test_cli_engine_option(tmp_path):
     assert r.returncode == 0, r.stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["engine"] == "mujoco" and metrics["violations"] == 0
+
+
+@needs_mujoco
+@pytest.mark.parametrize("name", ["obstacles", "human-approach"])
+def test_mujoco_distances_agree_with_erg(robot, name):
+    """MuJoCo's own geoms and distance queries against erg's geometry: walls (the floor
+    with its exempt links), spheres, cylinders and a moving person, at random times."""
+    from erg.human import min_human_distance
+    from erg.sim import scripted_motion
+
+    sc = scenarios.load(name)
+    truth = MujocoDistances(sc)
+    scene, ids = sc.build_scene()
+    place = scripted_motion(sc, scene, ids)
+    rng = np.random.default_rng(3)
+    apart = 0
+    for _ in range(150):
+        q, t = rng.uniform(robot.q_min, robot.q_max), rng.uniform(0.0, sc.duration)
+        place(t)
+        d, d_h = truth.min_distances(q, t)
+        e, e_h = robot.min_distance(q, scene), min_human_distance(robot, q, scene)
+        assert (d < 0.0) == (e < 0.0), (t, d, e)  # touching or not: the same answer
+        if 0.0 <= e < 0.5:
+            apart += 1
+            # Measured 5e-5 m at most (MuJoCo's cylinder pieces of the hand's capsule).
+            assert abs(d - e) < 1e-4, (t, d, e)
+            if e_h < 0.5:
+                assert abs(d_h - e_h) < 1e-4, (t, d_h, e_h)
+    assert apart > 30
+
+
+@needs_mujoco
+def test_metrics_report_mujoco_distances_beside_ergs():
+    sc = scenarios.load("obstacles")
+    sc = dataclasses.replace(sc, plant={**sc.plant, "engine": "mujoco"}).with_duration(1.0)
+    m = simulate(sc).metrics
+    mj = m["mujoco_distances"]
+    assert mj["obstacles"]["violations"] == 0 and m["classes"]["obstacles"]["violations"] == 0
+    assert mj["max_disagreement"] < 1e-4
+    # Checked every DISTANCE_STRIDE ticks: never below erg's worst over every tick.
+    assert mj["obstacles"]["worst_margin"] >= m["classes"]["obstacles"]["worst_margin"] - 1e-4
+    assert mj["humans"]["worst_margin"] >= m["classes"]["humans"]["worst_margin"] - 1e-4

@@ -44,7 +44,8 @@ from ._core import Robot
 from .plant import _PANDA_LOCKED, _PANDA_URDF, SimulatedArm, _check_options, _payload, _per_joint
 from .robots import example_robot_data_dir
 
-__all__ = ["AGREEMENT_TOLERANCE", "MujocoPlant"]
+__all__ = ["AGREEMENT_TOLERANCE", "CCD_TOLERANCE", "DISTANCE_MAX", "DISTANCE_STRIDE", "MujocoDistances", "MujocoPlant",
+           "distance_metrics"]
 
 #: Relative tolerance of the load-time check: max |M_mujoco − M_erg| <= tol · max |M_erg|,
 #: and the same for g. The Panda agrees to ~1e-14 relative; a misread inertia does not.
@@ -317,3 +318,169 @@ def _check_against_erg(model: mujoco.MjModel, robot: Robot) -> dict[str, float]:
                 f"relative |ΔM| = {dM:.2e}, |Δg| = {dg:.2e} (tolerance {AGREEMENT_TOLERANCE:g})"
             )
     return worst
+
+
+# --------------------------------------------------------------------------
+# Collision truth: MuJoCo's own distances to the obstacles and people
+# --------------------------------------------------------------------------
+
+#: ``mj_geomDistance`` evaluates every arm geom against every obstacle: ~40 x K calls, so
+#: a run's distances are taken every this many ticks (10 ms at 1 kHz).
+DISTANCE_STRIDE = 10
+#: Distances beyond this (m) are reported as this (MuJoCo's ``distmax``).
+DISTANCE_MAX = 1.0
+#: MuJoCo's convex-collision tolerance for the distances (its default, 1e-6, is off by up
+#: to ~1 mm on cylinder pairs).
+CCD_TOLERANCE = 1e-10
+
+_GEOM = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+         "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "box": mujoco.mjtGeom.mjGEOM_BOX,
+         "wall": mujoco.mjtGeom.mjGEOM_PLANE}
+
+
+def _geom_place(kind: str, args: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(pos, quat, size) of a MuJoCo geom equal to the erg obstacle ``kind`` with the
+    ``erg.Scene.add_<kind>`` arguments ``args``."""
+    quat, size = np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)
+    if kind == "sphere":
+        return np.asarray(args["center"], dtype=np.float64), quat, np.array([args["radius"], 0.0, 0.0])
+    if kind in ("capsule", "cylinder"):
+        p0, p1 = np.asarray(args["p0"], dtype=np.float64), np.asarray(args["p1"], dtype=np.float64)
+        axis = p1 - p0
+        mujoco.mju_quatZ2Vec(quat, axis)
+        return 0.5 * (p0 + p1), quat, np.array([args["radius"], 0.5 * np.linalg.norm(axis), 0.0])
+    if kind == "box":
+        T = np.asarray(args["pose"], dtype=np.float64)
+        mujoco.mju_mat2Quat(quat, T[:3, :3].flatten())
+        return T[:3, 3].copy(), quat, np.asarray(args["half_extents"], dtype=np.float64)
+    # A wall's forbidden side n·p > offset is the inside (z < 0) of a plane whose z axis is −n.
+    n = np.asarray(args["normal"], dtype=np.float64)
+    unit = n / np.linalg.norm(n)
+    mujoco.mju_quatZ2Vec(quat, -unit)
+    return unit * (args["offset"] / np.linalg.norm(n)), quat, size
+
+
+class MujocoDistances:
+    """MuJoCo's own signed distances between the arm — the collision geoms its URDF
+    reader makes (a Panda capsule is a cylinder and two spheres there) — and a scenario's
+    obstacles and people, as MuJoCo geoms (walls as planes), by ``mj_geomDistance`` with
+    a tight convex-collision tolerance (:data:`CCD_TOLERANCE`). Independent of erg's
+    geometry: a second opinion on every contact.
+
+    Args:
+        scenario: an ``erg.scenarios.Scenario`` (its obstacles, with their ``exempt``
+            links, and its people).
+        urdf, locked_joints: the arm, as for :class:`MujocoPlant` (default: the Panda's).
+    """
+
+    def __init__(self, scenario, urdf=None, locked_joints: dict[str, float] | None = None):
+        urdf = example_robot_data_dir() / _PANDA_URDF if urdf is None else urdf
+        spec = _load_spec(urdf, dict(_PANDA_LOCKED if locked_joints is None else locked_joints))
+        self.scenario = scenario
+        # (kind, exempt link names, is a person's limb) per added geom, in scene order.
+        self._others: list[tuple[str, tuple[str, ...], bool]] = []
+        for ob in scenario.obstacles:
+            self._add(spec, ob.kind, ob.scene_args())
+            self._others.append((ob.kind, tuple(ob.exempt), False))
+        for person in scenario.humans:
+            for limb in person.human.limbs:
+                kind = "sphere" if len(limb.joints) == 1 else "capsule"
+                self._add(spec, kind, self._limb_args(person.human, limb, person.human.keypoints))
+                self._others.append((kind, (), True))
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        m.opt.ccd_tolerance = CCD_TOLERANCE
+        m.opt.ccd_iterations = max(int(m.opt.ccd_iterations), 1000)
+        self._arm = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0]
+        self._world = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0]
+        # The compiler marks a geom placed like its body ("sameframe") and then ignores its
+        # pos and quat; these ones move.
+        m.geom_sameframe[self._world] = 0
+        links = [m.body(m.geom_bodyid[g]).name for g in self._arm]
+        self._pairs = [[a for a, link in zip(self._arm, links) if link not in exempt]
+                       for _, exempt, _ in self._others]
+
+    @staticmethod
+    def _add(spec: mujoco.MjSpec, kind: str, args: dict) -> None:
+        pos, quat, size = _geom_place(kind, args)
+        # A plane's size only draws it; the others get their real size at each place().
+        spec.worldbody.add_geom(type=_GEOM[kind], pos=pos, quat=quat,
+                                size=size if kind != "wall" else [1.0, 1.0, 1.0])
+
+    @staticmethod
+    def _limb_args(human, limb, keypoints: np.ndarray) -> dict:
+        names = human.keypoint_names
+        points = [keypoints[names.index(j)] for j in limb.joints]
+        if len(points) == 1:
+            return {"center": points[0], "radius": limb.radius}
+        return {"p0": points[0], "p1": points[1], "radius": limb.radius}
+
+    def _place(self, t: float) -> None:
+        """Move the obstacles and people to where the scenario has them at ``t`` (s)."""
+        m = self.model
+        places = [(ob.kind, ob.scene_args(t)) for ob in self.scenario.obstacles]
+        for person in self.scenario.humans:
+            keypoints = person.keypoints_at(t)
+            for limb in person.human.limbs:
+                places.append(("sphere" if len(limb.joints) == 1 else "capsule",
+                               self._limb_args(person.human, limb, keypoints)))
+        for g, (kind, args) in zip(self._world, places):
+            pos, quat, size = _geom_place(kind, args)
+            m.geom_pos[g], m.geom_quat[g] = pos, quat
+            if kind != "wall":
+                m.geom_size[g] = size
+                m.geom_rbound[g] = size[0] + size[1] if kind != "box" else np.linalg.norm(size)
+
+    def min_distances(self, q, t: float = 0.0) -> tuple[float, float]:
+        """(obstacles, people included; people only) smallest signed distance, m, of the
+        arm at ``q`` (rad) to the scene at time ``t`` (s); capped at :data:`DISTANCE_MAX`
+        (people only: inf without people)."""
+        m, d = self.model, self.data
+        self._place(t)
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        best, people = DISTANCE_MAX, np.inf if not self.scenario.humans else DISTANCE_MAX
+        for g, (_, _, limb), arm in zip(self._world, self._others, self._pairs):
+            for a in arm:
+                dist = mujoco.mj_geomDistance(m, d, a, g, DISTANCE_MAX, None)
+                best = min(best, dist)
+                if limb:
+                    people = min(people, dist)
+        return best, people
+
+
+def distance_metrics(scenario, log: dict) -> dict:
+    """MuJoCo's own distances over a run (every :data:`DISTANCE_STRIDE` ticks), for
+    ``metrics.json`` beside erg's.
+
+    Args:
+        scenario: what was run.
+        log: its per-tick arrays (``t``, ``q``, ``min_obstacle_distance``, ``min_human_distance``).
+
+    Returns:
+        ``stride``, ``ccd_tolerance``, ``distance_max`` (m); per class (``obstacles``,
+        people included, and ``humans``): ``worst_margin`` (m, None without such
+        obstacles) and ``worst_time`` (s), ``violations`` (checked ticks with a negative
+        distance) and ``first_violation`` (s); ``max_disagreement`` (m): the largest
+        |MuJoCo − erg| of the obstacle distance over the checked ticks where erg's is
+        below ``distance_max`` and both are apart (>= 0; where shapes overlap the two
+        measure penetration differently: a Panda capsule is three geoms in MuJoCo).
+    """
+    truth = MujocoDistances(scenario)
+    ticks = np.arange(0, log["t"].size, DISTANCE_STRIDE)
+    t = log["t"][ticks]
+    both = np.array([truth.min_distances(log["q"][k], log["t"][k]) for k in ticks]).reshape(-1, 2)
+    out = {"stride": DISTANCE_STRIDE, "ccd_tolerance": CCD_TOLERANCE, "distance_max": DISTANCE_MAX}
+    for name, column, present in (("obstacles", 0, bool(scenario.obstacles or scenario.humans)),
+                                  ("humans", 1, bool(scenario.humans))):
+        d = both[:, column]
+        bad = np.flatnonzero(d < 0.0)
+        k = int(np.argmin(d)) if present and d.size else None
+        out[name] = {"worst_margin": None if k is None else float(d[k]),
+                     "worst_time": None if k is None else float(t[k]),
+                     "violations": int(bad.size), "first_violation": float(t[bad[0]]) if bad.size else None}
+    erg_d = log["min_obstacle_distance"][ticks]
+    near = (erg_d < DISTANCE_MAX) & (erg_d >= 0.0) & (both[:, 0] >= 0.0)
+    out["max_disagreement"] = float(np.abs(both[near, 0] - erg_d[near]).max()) if near.any() else None
+    return out

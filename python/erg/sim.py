@@ -52,7 +52,9 @@ class SimResult:
             and when, violations and the first one), ``violations`` (total),
             ``target`` (reached / settled and when), ``step_time`` (s), ``limiting``
             (fraction of ticks each class limited Δ), ``halts`` (the stretches of
-            Δ = 0 and the time to rest, ``erg.metrics.halt_metrics``).
+            Δ = 0 and the time to rest, ``erg.metrics.halt_metrics``); on the MuJoCo
+            plant also ``mujoco_distances``, MuJoCo's own distances to the obstacles and
+            people (``erg.mujoco_plant.distance_metrics``).
     """
 
     scenario: Scenario
@@ -110,7 +112,12 @@ def simulate(scenario: Scenario, progress: Callable[[int, int], None] | None = N
     arm = FrankaCommand(plant, robot) if franka else plant
     control_loop(scenario, gov, scene, ids, arm, log, progress)
     log = log.arrays()
-    return SimResult(scenario, log, run_metrics(scenario, robot, log))
+    metrics = run_metrics(scenario, robot, log)
+    if metrics["engine"] == "mujoco":  # collision truth from the other engine, beside erg's
+        from .mujoco_plant import distance_metrics
+
+        metrics["mujoco_distances"] = distance_metrics(scenario, log)
+    return SimResult(scenario, log, metrics)
 
 
 # --------------------------------------------------------------------------
