@@ -5,6 +5,7 @@ writes ``metrics.json``, ``log.npz`` and the plots (``--view``: and ``replay.htm
 ``erg run SCENARIO|FILE --robot-ip IP`` does the same on a Franka Panda (``erg.franka``;
 ``--fake``: on ``erg.fake_franka``);
 ``erg view DIR|LOG`` writes the 3-D replay of a saved run (``erg.replay``);
+``erg campaign [SPEC.toml] --episodes N`` runs a randomized campaign (``erg.campaign``);
 ``erg scenarios`` lists the built-in scenarios; ``erg demo`` prints the Panda's gravity
 torques and a timing line.
 
@@ -22,6 +23,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from .progress import ProgressBar
 
 EXIT_VIOLATION = 1
 EXIT_BAD_INPUT = 2
@@ -53,36 +56,6 @@ def _scenarios(args: argparse.Namespace) -> int:
     for name, description in table.items():
         print(f"{name:<{width}}  {description}")
     return 0
-
-
-class _ProgressBar:
-    """A plain-text progress bar on stderr: redrawn in place on a terminal, one line per
-    10 % otherwise (so that CI logs stay readable)."""
-
-    WIDTH = 30
-
-    def __init__(self, duration: float, verb: str = "simulated"):
-        self.duration = duration
-        self.verb = verb
-        self.tty = sys.stderr.isatty()
-        self.start = time.perf_counter()
-        self.last_decile = -1
-
-    def __call__(self, done: int, total: int) -> None:
-        frac = done / total
-        if not self.tty:
-            decile = int(frac * 10)
-            if decile == self.last_decile:
-                return
-            self.last_decile = decile
-        filled = int(frac * self.WIDTH)
-        line = (
-            f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {frac:4.0%}  "
-            f"{frac * self.duration:6.2f}/{self.duration:g} s {self.verb}  "
-            f"{time.perf_counter() - self.start:6.1f} s elapsed"
-        )
-        end = "\n" if not self.tty or done == total else ""
-        print(("\r" if self.tty else "") + line, end=end, file=sys.stderr, flush=True)
 
 
 def _format_margin(value: float | None, unit: str) -> str:
@@ -145,7 +118,7 @@ def _simulate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else Path("erg-out") / scenario.name
 
     t0 = time.perf_counter()
-    result = simulate(scenario, progress=_ProgressBar(scenario.duration), franka=args.franka)
+    result = simulate(scenario, progress=ProgressBar(scenario.duration), franka=args.franka)
     wall = time.perf_counter() - t0
     written = result.save(out)
     if not args.no_plots:
@@ -159,6 +132,43 @@ def _simulate(args: argparse.Namespace) -> int:
     print(_summary(result.metrics, wall))
     print(f"wrote {', '.join(p.name for p in written)} to {out}")
     return EXIT_VIOLATION if result.violations else 0
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from .campaign import load_spec, run_campaign
+
+    try:
+        spec = load_spec(args.spec)
+        if args.engine is not None:
+            spec["plant"]["engine"] = [args.engine]
+        if args.workers is not None and args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        out = Path(args.out)
+        bar = ProgressBar(args.episodes, "episodes done", unit="", digits=0)
+        t0 = time.perf_counter()
+        summary = run_campaign(spec, args.episodes, out, seed=args.seed, workers=args.workers, ray=args.ray,
+                               worst_count=args.worst, progress=bar)
+    except (ValueError, ImportError) as exc:
+        print(f"erg campaign: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"\nerg campaign: interrupted; the same command continues it from {args.out}/rows.jsonl",
+              file=sys.stderr)
+        return EXIT_STOPPED
+    wall = time.perf_counter() - t0
+    v = summary["violations"]
+    per_class = ", ".join(f"{name} {c['episodes']}" for name, c in v["by_class"].items() if c["episodes"])
+    ttt = summary["time_to_target"]
+    print(f"{summary['episodes']} episodes ({', '.join(f'{k} {n}' for k, n in summary['engines'].items())}) "
+          f"in {wall:.1f} s")
+    print(f"episodes with a violation: {v['episodes']}" + (f" ({per_class})" if per_class else ""))
+    print(f"expectation met (reach rate): {summary['reach_rate']:.1%}; time to target p50 "
+          + ("—" if ttt["p50"] is None else f"{ttt['p50']:.2f} s, p90 {ttt['p90']:.2f} s"))
+    for name, d in summary["min_distance"].items():
+        if d["min"] is not None:
+            print(f"min {name} distance {d['min']:.4f} m (episode {d['episode']})")
+    print(f"wrote rows, summary.json, histograms and {len(summary['worst'])} scenario files (worst/) to {out}")
+    return EXIT_VIOLATION if v["episodes"] else 0
 
 
 def _view(args: argparse.Namespace) -> int:
@@ -216,7 +226,7 @@ def _run(args: argparse.Namespace) -> int:
         robot = franka.Robot(args.robot_ip, franka.RealtimeConfig.kIgnore if args.ignore_realtime
                              else franka.RealtimeConfig.kEnforce)
         t0 = time.perf_counter()
-        result = run(scenario, robot, franka=franka, progress=_ProgressBar(scenario.duration, "run"),
+        result = run(scenario, robot, franka=franka, progress=ProgressBar(scenario.duration, "run"),
                      budget=args.budget * 1e-3, **({"clock": sim.clock} if args.fake else {}))
     except franka_errors(franka) as exc:
         hint = " (no real-time kernel? try --ignore-realtime)" if type(exc).__name__ == "RealtimeException" else ""
@@ -278,6 +288,29 @@ def main(argv: list[str] | None = None) -> int:
                           "the torque rate limited to 1000 N·m/s")
     simulate.add_argument("--view", action="store_true", help="also write replay.html, an interactive 3-D replay")
     simulate.set_defaults(run=_simulate)
+
+    campaign = sub.add_parser(
+        "campaign",
+        help="run many randomized episodes: rows, summary.json, histograms, worst episodes as scenarios",
+        description="Draw episodes (scene, targets, people, plant mismatch) from a spec and one seed, "
+        "simulate each as erg simulate would, and write one row per episode (rows.jsonl, and rows.parquet "
+        "with pyarrow), summary.json, histograms and the worst episodes as scenario files. Run again with "
+        "the same arguments to continue an interrupted campaign. Exit code 1 if any episode violated a "
+        "hard limit, 2 on bad input, 3 if interrupted.",
+    )
+    campaign.add_argument("spec", metavar="SPEC.toml", nargs="?",
+                          help="a campaign spec (default: the built-in one, erg/campaign/default.toml)")
+    campaign.add_argument("--episodes", metavar="N", type=int, default=100, help="episodes (default 100)")
+    campaign.add_argument("--workers", metavar="K", type=int,
+                          help="local worker processes (default: one per core)")
+    campaign.add_argument("--ray", metavar="ADDRESS|local",
+                          help="run the episodes as Ray tasks: a cluster address, or local (pip install erg[cluster])")
+    campaign.add_argument("--out", metavar="DIR", default="erg-out/campaign", help="output folder (default erg-out/campaign)")
+    campaign.add_argument("--seed", metavar="S", type=int, default=0, help="the campaign's seed (default 0)")
+    campaign.add_argument("--worst", metavar="W", type=int, default=10,
+                          help="the W worst episodes are written as scenario files, besides every violating one")
+    campaign.add_argument("--engine", metavar="NAME", help="every episode on this engine (pinocchio or mujoco)")
+    campaign.set_defaults(run=_campaign)
 
     view = sub.add_parser("view", help="write replay.html, an interactive 3-D replay of a saved run",
                           description="Make a self-contained HTML replay (offline, one file) of a run "
