@@ -1,6 +1,8 @@
 """Tests of erg.Config: defaults, TOML round trip, partial files, validation."""
 
 import math
+import pathlib
+import re
 import types
 
 import numpy as np
@@ -104,6 +106,55 @@ def test_defaults_panda():
     assert (n.eta, n.zeta_q, n.delta_q, n.circulation) == (1e-3, 0.3, 0.05, 0.5)
     assert n.target_relative is True and n.margin_growth == 1.0
     c.check_robot(7)
+
+
+# Where each field of the Rust fixture's DsmSettings comes from in Config.to_dict():
+# (table, key), or (table, kappa key, delta key) for the g(kappa, delta) gains.
+RUST_FIXTURE = pathlib.Path(__file__).parents[1] / "rust/erg-core/tests/common/mod.rs"
+FIXTURE_KEYS = {
+    "kp": ("gains", "kp"),
+    "kd": ("gains", "kd"),
+    "horizon": ("prediction", "horizon"),
+    "dt": ("prediction", "dt"),
+    "torque": ("torque", "kappa", "delta"),
+    "joint_position": ("joint_position", "kappa", "delta"),
+    "joint_speed": ("joint_speed", "kappa", "delta"),
+    "ee_linear": ("ee_speed", "kappa", "delta_linear"),
+    "ee_angular": ("ee_speed", "kappa", "delta_angular"),
+    "v_max": ("ee_speed", "v_max"),
+    "omega_max": ("ee_speed", "omega_max"),
+    "obstacles": ("obstacles", "kappa", "delta"),
+    "humans": ("humans", "kappa", "delta"),
+    "human_speed": ("humans", "approach_speed"),
+    "self_collision": ("self_collision", "kappa", "delta"),
+    "terminal_kappa": ("terminal", "kappa"),
+}
+
+
+def test_rust_benchmark_fixture_uses_config_defaults():
+    """The criterion benchmarks and Rust tests predict with Config()'s defaults
+    (benchmark_settings in rust/erg-core/tests/common/mod.rs), so their numbers are the
+    Python governor's."""
+    text = RUST_FIXTURE.read_text()
+    body = re.search(r"fn benchmark_settings\(.*?DsmSettings \{\n(.*?)\n    \}", text, re.S).group(1)
+    fields = dict(re.findall(r"^\s*(\w+)(?:: (.+?))?,$", body, re.M))
+    d = Config().to_dict()
+    assert fields.pop("mode") == ""  # the benchmark's parameter: exact or fast
+    assert fields.pop("energy_max") == {"auto": "EnergyMax::Auto"}.get(d["terminal"]["energy_max"])
+    assert set(fields) == set(FIXTURE_KEYS), "a DsmSettings field without its Config key"
+    for name, value in fields.items():
+        table, *keys = FIXTURE_KEYS[name]
+        if value.startswith("vec!["):
+            got = [float(x) for x in value[5:-1].split(",")]
+        elif value.startswith("g("):
+            got = [float(x) for x in value[2:-1].split(",")]
+        else:
+            got = [float(value)]
+        want = [d[table][k] for k in keys]
+        want = want[0] if isinstance(want[0], list) else want
+        assert got == want, f"{name} in {RUST_FIXTURE.name}: {got}, Config(): {want}"
+    stride = int(re.search(r"const DISTANCE_STRIDE: usize = (\d+);", text).group(1))
+    assert stride == d["prediction"]["distance_stride"]
 
 
 def test_defaults_have_every_table_and_key():

@@ -18,7 +18,7 @@ fn dsm(c: &mut Criterion) {
     let mut g = c.benchmark_group("dsm");
     for (name, mode, with_scene) in [
         ("exact", Mode::Exact, true),
-        ("fast", Mode::Fast { stride: 10 }, true),
+        ("fast", Mode::Fast { stride: common::DISTANCE_STRIDE }, true),
         ("dynamics_only", Mode::Exact, false),
     ] {
         let mut dsm = Dsm::new(&model, with_scene.then_some(&geometry), common::benchmark_settings(mode)).unwrap();

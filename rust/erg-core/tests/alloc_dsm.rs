@@ -17,7 +17,7 @@ fn evaluate_does_not_allocate() {
     let mut scene = common::benchmark_scene();
     let (q, dq, q_v) = common::benchmark_state(&model);
     let sphere = scene.obstacles()[5].id;
-    for mode in [Mode::Exact, Mode::Fast { stride: 10 }] {
+    for mode in [Mode::Exact, Mode::Fast { stride: common::DISTANCE_STRIDE }] {
         let mut dsm = Dsm::new(&model, Some(&geometry), common::benchmark_settings(mode)).unwrap();
         // The first evaluation lays the pairs out for this scene.
         dsm.evaluate(&model, Some(&geometry), Some(&scene), &q, &dq, &q_v, true).unwrap();

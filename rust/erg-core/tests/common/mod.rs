@@ -79,29 +79,34 @@ pub fn benchmark_scene() -> erg_core::geometry::Scene {
     scene
 }
 
+/// `[prediction] distance_stride` of `erg.Config()`: the fast mode's stride.
+pub const DISTANCE_STRIDE: usize = 10;
+
 /// DSM settings of the benchmark (docs/method.md §12: T = 0.5 s, dt = 1 ms, all classes on),
-/// with `erg.Config()`'s Panda defaults.
+/// with `erg.Config()`'s Panda defaults. One `field: value` per line, the gains as
+/// `g(kappa, delta)`: tests/test_config.py reads them from here and fails if they drift
+/// from `Config()`.
 pub fn benchmark_settings(mode: erg_core::dsm::Mode) -> erg_core::dsm::DsmSettings {
     use erg_core::dsm::{ClassGains, DsmSettings, EnergyMax};
     let g = |kappa, delta| ClassGains { kappa, delta };
     DsmSettings {
-        kp: vec![120.0, 120.0, 120.0, 100.0, 50.0, 45.0, 15.0],
-        kd: vec![8.0, 8.0, 8.0, 5.0, 2.0, 2.0, 1.0],
+        kp: vec![400.0, 300.0, 300.0, 250.0, 50.0, 45.0, 15.0],
+        kd: vec![10.0, 40.0, 10.0, 30.0, 3.0, 3.0, 1.0],
         horizon: 0.5,
         dt: 1e-3,
         mode,
-        torque: g(0.2, 1.0),
-        joint_position: g(2.0, 0.05),
-        joint_speed: g(1.0, 0.1),
-        ee_linear: g(2.0, 0.05),
-        ee_angular: g(2.0, 0.1),
+        torque: g(0.6, 1.0),
+        joint_position: g(6.0, 0.05),
+        joint_speed: g(3.0, 0.1),
+        ee_linear: g(3.0, 0.05),
+        ee_angular: g(3.0, 0.1),
         v_max: 1.7,
         omega_max: 2.5,
-        obstacles: g(10.0, 0.01),
+        obstacles: g(30.0, 0.01),
         humans: g(3.0, 0.05),
         human_speed: 0.0,
-        self_collision: g(20.0, 0.005),
-        terminal_kappa: 1.0,
+        self_collision: g(60.0, 0.005),
+        terminal_kappa: 150.0,
         energy_max: EnergyMax::Auto,
     }
 }
