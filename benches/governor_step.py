@@ -1,4 +1,5 @@
-"""Wall time of ``Governor.step`` on the benchmark scene, with the DSM's share.
+"""Wall time of ``Governor.step`` (and ``step`` + ``torque``) on the benchmark scene, with the
+DSM's share.
 
 The scene and state are the benchmark's (docs/method.md §12: q = start, q̇ = 0, q_v 0.3 rad
 away on every joint, clipped), with the target 0.3 rad further on; the governor's q_v is put
@@ -39,16 +40,19 @@ def main() -> None:
     gov.set_target(np.clip(q_v + benchmark.QV_OFFSET, robot.q_min, robot.q_max))
 
     target = gov.q_r
-    step_times, dsm_times = [], []
+    step_times, tick_times, dsm_times = [], [], []
     clock = time.perf_counter_ns
     for i in range(args.repeats + WARMUP):
         gov.reset(q_v)  # untimed: every sample times the same step from the same q_v
         gov.set_target(target)
         t0 = clock()
         gov.step(q, dq, benchmark.DT)
-        elapsed = clock() - t0
+        t1 = clock()
+        gov.torque(q, dq)
+        t2 = clock()
         if i >= WARMUP:
-            step_times.append(elapsed * 1e-9)
+            step_times.append((t1 - t0) * 1e-9)
+            tick_times.append((t2 - t0) * 1e-9)
             dsm_times.append(gov.info["dsm_time"])
     # The parts of "the rest", each timed in its own loop (so with warmer caches than
     # inside the step): the navigation field (one Rust call, whose floor is the core's
@@ -63,12 +67,14 @@ def main() -> None:
     print(machine())
     print(f"Governor.step, benchmark scene, {args.mode} DSM, Δ = {gov.info['delta']:.3f} "
           f"({gov.info['limiting_class']}), {args.repeats} calls")
+    tick_med, tick_p99 = stats_us(np.array(tick_times))
     print(f"  step     median {med:8.1f} µs   p99 {p99:8.1f} µs   (goal 300 / 600)")
+    print(f"  + torque median {tick_med:8.1f} µs   p99 {tick_p99:8.1f} µs   (the tick: step, then torque at the same q)")
     print(f"  DSM      median {dsm_med:8.1f} µs   p99 {dsm_p99:8.1f} µs   share {dsm_med / med:.0%} of the median"
           "   (the core's evaluate, timed in Rust)")
     rest_med, rest_p99 = stats_us(samples - dsm)
     print(f"  the rest median {rest_med:8.1f} µs   p99 {rest_p99:8.1f} µs   (step − DSM per call: "
-          "navigation field, checks, numpy, the DSM's binding)")
+          "navigation field and g(q) in the same call, checks, numpy, the binding)")
     print(f"    navigation field alone    median {stats_us(field_times)[0]:8.1f} µs "
           f"({field.evaluate(q_v, target).active_pairs} pairs within their margin)")
     print(f"    robot.near_pairs alone    median {stats_us(near_times)[0]:8.1f} µs   (the distances the field's call computes)")

@@ -317,14 +317,20 @@ def test_pose_targets_are_reached():
 
 def _patch_delta(monkeypatch, change):
     """Replace Δ by ``change(Δ)`` in every DSM evaluation (the governor's included)."""
-    original = DynamicSafetyMargin.evaluate
+    original, original_with_field = DynamicSafetyMargin.evaluate, DynamicSafetyMargin.evaluate_with_field
 
     def evaluate(self, q, dq, q_v):
         delta = change(original(self, q, dq, q_v))
         self.info = dict(self.info, delta=delta)
         return delta
 
+    def evaluate_with_field(self, field, q, dq, q_v, q_r):
+        nf, delta = original_with_field(self, field, q, dq, q_v, q_r)
+        self.info = dict(self.info, delta=change(delta))
+        return nf, self.info["delta"]
+
     monkeypatch.setattr(DynamicSafetyMargin, "evaluate", evaluate)
+    monkeypatch.setattr(DynamicSafetyMargin, "evaluate_with_field", evaluate_with_field)
 
 
 def test_mutant_frozen_governor_fails_the_progress_checks(monkeypatch):

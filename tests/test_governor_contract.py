@@ -164,6 +164,11 @@ def test_reset_within_delta_of_a_limit_warns_that_the_reference_holds():
 # -- failed steps ---------------------------------------------------------------------------
 
 
+# What the step calls of each part: the DSM's one call into the core, which evaluates the
+# field through the field's margins check.
+STEP_CALLS = {"dsm": "evaluate_with_field", "field": "with_margins"}
+
+
 @pytest.mark.parametrize("part", ["dsm", "field"])
 @pytest.mark.parametrize("read_before", [False, True])
 def test_a_failed_step_is_marked_in_info_and_q_v_holds(part, read_before):
@@ -176,14 +181,14 @@ def test_a_failed_step_is_marked_in_info_and_q_v_holds(part, read_before):
     def boom(*args):
         raise RuntimeError(f"{part} failed")
 
-    setattr(getattr(gov, part), "evaluate", boom)
+    setattr(getattr(gov, part), STEP_CALLS[part], boom)
     with pytest.raises(RuntimeError, match=f"{part} failed"):
         gov.step(Q_START, np.zeros(7), 1e-3)
     info = gov.info
     assert info["ok"] is False and info["error"] == f"RuntimeError: {part} failed"
     assert "delta" not in info and "rho" not in info  # not the previous step's data
     np.testing.assert_array_equal(gov.q_v, q_v)
-    del getattr(gov, part).evaluate  # the class's method again
+    delattr(getattr(gov, part), STEP_CALLS[part])  # the class's method again
     gov.step(Q_START, np.zeros(7), 1e-3)
     assert gov.info["ok"] and gov.info["delta"] > 0.0
 

@@ -413,7 +413,7 @@ def test_dsm_failure_leaves_q_v_alone(gov):
     def boom(*args):
         raise RuntimeError("DSM failed")
 
-    gov.dsm.evaluate = boom
+    gov.dsm.evaluate_with_field = boom
     with pytest.raises(RuntimeError):
         gov.step(Q_START, np.zeros(7), 1e-3)
     np.testing.assert_array_equal(gov.q_v, before)
@@ -430,8 +430,9 @@ def test_step_lands_on_the_target_instead_of_passing_it():
     assert g.info["at_target"]
 
 
-def test_step_info_and_two_crossings(gov):
-    """One step: the field's evaluation and the DSM's, nothing else in Rust."""
+def test_step_info_and_one_crossing(gov):
+    """One step: one call into Rust (the field's evaluation and the DSM's together), and
+    the torque at the step's q none (g(q) came with the step)."""
     calls = []
     robot, field = gov.field.robot, gov.field._core
 
@@ -443,18 +444,22 @@ def test_step_info_and_two_crossings(gov):
             calls.append(self.name or name)
             return getattr(self.target, name)
 
-    gov.field.robot = Spy(robot)
+    gov.field.robot = gov.dsm.robot = Spy(robot)
     gov.field._core = Spy(field, "field")
     core = gov.dsm._core
 
     class CoreSpy:
-        def evaluate(self, *args):
-            calls.append("dsm")
-            return core.evaluate(*args)
+        def evaluate_with_field(self, spied, *args):
+            calls.append("field and dsm")
+            return core.evaluate_with_field(spied.target, *args)
 
     gov.dsm._core = CoreSpy()
     q_v = gov.step(Q_START, np.zeros(7), 1e-3)
-    assert calls == ["field", "dsm"]
+    assert calls == ["field and dsm"]
+    gov.torque(Q_START, np.zeros(7))
+    assert calls == ["field and dsm"]
+    gov.torque(Q_START + 0.01, np.zeros(7))  # another q: its own g(q)
+    assert calls == ["field and dsm", "gravity"]
     info = gov.info
     assert info["delta"] >= 0.0
     np.testing.assert_allclose(q_v, Q_START + 1e-3 * info["delta"] * info["rho"], atol=1e-15)

@@ -222,8 +222,8 @@ def test_stalled_when_q_v_is_stuck_short_of_an_admissible_target():
             "compute_time": 1e-6}
 
     class Halted:
-        def evaluate(self, q, dq, q_v):
-            return 0.0
+        def evaluate_with_field(self, field, q, dq, q_v, q_r):
+            return field.evaluate(q_v, q_r), 0.0
 
     Halted.info = info
     gov.dsm = Halted()

@@ -171,6 +171,13 @@ class Dsm:
     def evaluate(self, q: _ArrayLike, dq: _ArrayLike, q_v: _ArrayLike, record: bool = False) -> dict[str, Any]:
         """Δ and its details; releases the GIL. Reads a copy of the scene taken when it
         starts; concurrent evaluations of one Dsm run one after the other."""
+    def evaluate_with_field(
+        self, field: NavigationField, q: _ArrayLike, dq: _ArrayLike, q_v: _ArrayLike, q_r: _ArrayLike
+    ) -> tuple[tuple[_Array, _Array, _Array, _Array, _Array, float, _Array, int, float], dict[str, Any], _Array] | None:
+        """``field.evaluate(q_v, q_r, scene)`` on this Dsm's scene and ``evaluate(q, dq,
+        q_v)`` in one call, the GIL released once, the distances at ``q_v`` shared:
+        ``(the field's tuple, the report, g(q))``, or None (nothing evaluated) when the
+        field's margins are not current."""
     def trajectory(self) -> tuple[_Array, _Array, _Array, _Array]:
         """The last recorded prediction: t (N+1,), q, dq, tau (N+1, nq)."""
     @property

@@ -8,6 +8,7 @@ import numpy as np
 
 from . import _core
 from .config import Config
+from .navigation import FieldValue, NavigationField
 
 
 class DynamicSafetyMargin:
@@ -52,12 +53,53 @@ class DynamicSafetyMargin:
         self.scene = scene
         self._core = _core.Dsm(robot, scene, self.config.to_dict())
         self.info: dict[str, Any] = {}
+        # g at the q of the last evaluate_with_field (read-only), for gravity().
+        self._gravity_q: np.ndarray | None = None
+        self._gravity: np.ndarray | None = None
 
     def evaluate(self, q, dq, q_v) -> float:
         """Δ (rad/s per unit of navigation field) from the measured ``q``, ``dq`` (nq,)
         with ``q_v`` (nq,) held; details in :attr:`info`. Releases the GIL."""
         self.info = self._core.evaluate(q, dq, q_v, False)
         return self.info["delta"]
+
+    def evaluate_with_field(self, field: NavigationField, q, dq, q_v, q_r) -> tuple[FieldValue, float]:
+        """``field.evaluate(q_v, q_r)`` and :meth:`evaluate` ``(q, dq, q_v)`` in one call into
+        the core, the GIL released once; the same values as the two calls. The distances
+        at ``q_v`` are computed once, for the field and for the automatic energy
+        threshold, and ``g(q)`` is computed for :meth:`gravity`.
+
+        Args:
+            field: the navigation field of this DSM's robot, on this DSM's scene.
+            q, dq: (nq,) measured state (float64).
+            q_v: (nq,) applied reference; q_r: (nq,) target (float64, finite).
+
+        Returns:
+            (the field's value, Δ); details in :attr:`info` (``compute_time``: the DSM's
+            part).
+
+        Raises:
+            ValueError: a field on another scene or robot, or bad input.
+        """
+        if field.scene is not self.scene:
+            raise ValueError("the navigation field must read the DSM's scene")
+        q = np.array(q, dtype=np.float64)  # the copy gravity() compares with
+        value, self.info, gravity = field.with_margins(
+            lambda: self._core.evaluate_with_field(field._core, q, dq, q_v, q_r), q_r)
+        gravity.flags.writeable = False
+        self._gravity_q, self._gravity = q, gravity
+        return FieldValue(*value), self.info["delta"]
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """``g(q)`` (nq,), N·m: the one :meth:`evaluate_with_field` computed when ``q`` is the
+        one it was given (no call into the core; read-only), else ``robot.gravity(q)``.
+
+        Args:
+            q: (nq,) float64 array, rad.
+        """
+        if self._gravity_q is not None and q.shape == self._gravity_q.shape and (q == self._gravity_q).all():
+            return self._gravity
+        return self.robot.gravity(q)
 
     def predict(self, q, dq, q_v) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The prediction itself: ``t`` (N+1,), ``q``, ``dq``, ``tau`` (N+1, nq); also

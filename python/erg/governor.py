@@ -314,9 +314,9 @@ class Governor:
     def step(self, q, dq, dt: float) -> np.ndarray:
         """One ERG update — THE real-time call, once per control tick.
 
-        Copies the scene, then evaluates the navigation field ρ at ``q_v`` (one Rust
-        call: ``robot.near_pairs``) and the dynamic safety margin Δ from the measured
-        state (one Rust call, the GIL released), both on that copy, then
+        Copies the scene, then evaluates the navigation field ρ at ``q_v`` and the
+        dynamic safety margin Δ from the measured state, both on that copy, in one Rust
+        call (the GIL released; it also computes ``g(q)`` for :meth:`torque`), then
         ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
         capped so that ``q_v`` never passes ``q_r``; within one step (σ·Δ·dt) of an
         admissible target that no person's margin holds back, ``q_v`` lands on it exactly.
@@ -356,8 +356,7 @@ class Governor:
         try:
             if self._scene_now is not self.scene:
                 self._scene_now.copy_from(self.scene)
-            nf = self.field.evaluate(q_v, q_r)
-            delta = self.dsm.evaluate(q, dq, q_v)
+            nf, delta = self.dsm.evaluate_with_field(self.field, q, dq, q_v, q_r)
         except Exception as exc:
             self._info = {"ok": False, "error": f"{type(exc).__name__}: {exc}", "compute_time": time.perf_counter() - start}
             self._last = None
@@ -393,8 +392,8 @@ class Governor:
     def torque(self, q, dq) -> np.ndarray:
         """PD+g on the current ``q_v``: ``K_P (q_v − q) − K_D q̇ + g(q)``, the gains of
         ``config.gains`` (the ones the DSM predicts with), clipped to the robot's
-        ``±tau_max``. Real-time: one more Rust call (``robot.gravity``), a third crossing
-        per tick on top of :meth:`step`'s two.
+        ``±tau_max``. Real-time: with the ``q`` of the last :meth:`step`, ``g(q)`` is the one
+        the step computed (no call into Rust); with another, one ``robot.gravity`` call.
 
         The DSM keeps the PD+g torque in range while the arm tracks ``q_v`` as predicted;
         the clip is for when it does not (an arm held or pushed far from ``q_v``, a model
@@ -414,7 +413,7 @@ class Governor:
         self._require_reset()
         q = self._vector(q, "q")
         dq = self._vector(dq, "dq")
-        tau = self._kp * (self._q_v - q) - self._kd * dq + self.robot.gravity(q)
+        tau = self._kp * (self._q_v - q) - self._kd * dq + self.dsm.gravity(q)
         if np.isnan(tau).any():  # an infinite one is clipped: its sign is still right
             raise ValueError(f"torque: the command is NaN at q = {q}, dq = {dq}: {tau}")
         sent = np.clip(tau, -self._tau_max, self._tau_max)

@@ -347,13 +347,27 @@ class NavigationField:
         """
         if self._core is None or reference:
             return self._evaluate_reference(q_v, q_r)
-        value = self._core.evaluate(q_v, q_r, self.scene)
-        if value is None:  # a new target, or the scene's layout or pairs changed
+        return FieldValue(*self.with_margins(lambda: self._core.evaluate(q_v, q_r, self.scene), q_r))
+
+    def with_margins(self, call, q_r: np.ndarray):
+        """``call()``, a call into the core's field that returns None when its margins are
+        not the ones at ``q_r`` (a new target, or the scene's layout or pairs changed):
+        then again after :meth:`set_target`.
+
+        Args:
+            call: no arguments; returns None or what the caller wants.
+            q_r: (nq,) target, rad.
+
+        Returns:
+            What ``call()`` returned with the margins current.
+        """
+        value = call()
+        if value is None:
             self.set_target(q_r)
-            value = self._core.evaluate(q_v, q_r, self.scene)
+            value = call()
             if value is None:
                 raise ValueError("the scene's pairs changed while the field was evaluated")
-        return FieldValue(*value)
+        return value
 
     def _evaluate_reference(self, q_v: np.ndarray, q_r: np.ndarray) -> FieldValue:
         if self._target is None or (q_r != self._target).any() or self._layout != self._scene_layout():

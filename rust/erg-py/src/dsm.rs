@@ -4,7 +4,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use erg_core::dsm::{ClassGains, Dsm as CoreDsm, DsmReport, DsmSettings, EnergyMax, Mode, Trajectory, CLASSES};
-use erg_core::geometry::{Pair, PairKind, RobotGeometry, Scene as CoreScene};
+use erg_core::geometry::{Pair, PairKind, PerClass, RobotGeometry, Scene as CoreScene};
 use erg_core::Model;
 use numpy::{PyArray1, PyArray2};
 use pyo3::intern;
@@ -14,7 +14,8 @@ use pyo3::types::{PyAny, PyDict, PyString};
 
 use crate::arrays::{read_vector, to_array1, to_array2, vector};
 use crate::error::{invalid, Result};
-use crate::pool::{lock, Pool};
+use crate::navigation::{FieldTuple, NavigationField};
+use crate::pool::{lock, Lease, Pool};
 use crate::robot::Robot;
 use crate::scene::Scene;
 
@@ -137,28 +138,47 @@ impl Dsm {
         q_v: &Bound<'py, PyAny>,
         record: bool,
     ) -> Result<Bound<'py, PyDict>> {
-        let n = self.model.nq();
-        let mut input = self.inputs.lease(|| vec![0.0; 3 * n]);
-        for (k, (obj, name)) in [(q, "q"), (dq, "dq"), (q_v, "q_v")].into_iter().enumerate() {
-            read_vector(obj, name, input.get_mut(k * n..(k + 1) * n).ok_or_else(|| invalid("input buffer too small"))?)?;
-        }
-        let (q, rest) = input.split_at(n.min(input.len()));
-        let (dq, q_v) = rest.split_at(n.min(rest.len()));
-        let scene = self.scene.as_ref().map(|s| s.get());
-        let (model, geometry, state) = (&*self.model, self.geometry.as_deref(), &self.state);
+        let input = self.inputs(q, dq, q_v)?;
+        let [q, dq, q_v] = self.split(&input);
+        let run = self.runner();
         let start = Instant::now();
-        let outcome = py.detach(|| -> erg_core::Result<Outcome> {
-            let mut state = lock(state);
-            let State { dsm, snapshot } = &mut *state;
-            if let Some(s) = scene {
-                s.copy_into(snapshot);
-            }
-            let report = dsm.evaluate(model, geometry, scene.map(|_| &*snapshot), q, dq, q_v, record)?;
-            let pair = report.limiting_pair().and_then(|k| dsm.distance_workspace()?.pairs().get(k).copied());
-            Ok(Outcome { report, pair })
+        let outcome = py.detach(|| run.evaluate(q, dq, q_v, None, record))?;
+        self.report_dict(py, &outcome, start.elapsed().as_secs_f64())
+    }
+
+    /// `field.evaluate(q_v, q_r, scene)` and `evaluate(q, dq, q_v)` in one call, GIL
+    /// released once, on this DSM's scene: the field's distances at `q_v` also give the
+    /// automatic energy threshold its clearance (computed once, not twice), and `g(q)`
+    /// (`robot.gravity(q)`) is computed for the PD+g torque. Equal to the separate
+    /// calls. Returns None, having evaluated nothing, when the field's margins are not
+    /// current (as `NavigationField.evaluate`), else (the field's tuple, the report
+    /// dict, `g(q)`); the report's `compute_time` is the DSM's part.
+    #[pyo3(signature = (field, q, dq, q_v, q_r))]
+    #[allow(clippy::type_complexity)]
+    fn evaluate_with_field<'py>(
+        &self,
+        py: Python<'py>,
+        field: &Bound<'py, NavigationField>,
+        q: &Bound<'py, PyAny>,
+        dq: &Bound<'py, PyAny>,
+        q_v: &Bound<'py, PyAny>,
+        q_r: &Bound<'py, PyAny>,
+    ) -> Result<Option<(FieldTuple<'py>, Bound<'py, PyDict>, Bound<'py, PyArray1<f64>>)>> {
+        let mut field = field.try_borrow_mut().map_err(PyErr::from)?;
+        if !Arc::ptr_eq(&field.robot().model, &self.model) {
+            return Err(invalid("the navigation field is for another robot than the DSM"));
+        }
+        let input = self.inputs(q, dq, q_v)?;
+        let [q, dq, q_v_copy] = self.split(&input);
+        let run = self.runner();
+        let done = field.evaluate_then(py, q_v, q_r, run.scene, |ws| {
+            let start = Instant::now();
+            let outcome = run.evaluate(q, dq, q_v_copy, Some(&ws.class_minima()), false)?;
+            Ok((outcome, start.elapsed().as_secs_f64()))
         })?;
-        let elapsed = start.elapsed().as_secs_f64();
-        self.report_dict(py, &outcome, elapsed)
+        let Some((outcome, elapsed)) = done else { return Ok(None) };
+        let gravity = field.robot().gravity_at(py, q)?;
+        Ok(Some((field.value_tuple(py), self.report_dict(py, &outcome, elapsed)?, gravity)))
     }
 
     /// The last recorded prediction: `t` (N+1,), `q`, `dq`, `tau` (N+1, nq).
@@ -180,10 +200,58 @@ impl Dsm {
     }
 }
 
+/// What an evaluation reads besides the caller's arrays (all `Sync`: it runs with the GIL
+/// released).
+struct Runner<'a> {
+    model: &'a Model,
+    geometry: Option<&'a RobotGeometry>,
+    scene: Option<&'a Scene>,
+    state: &'a Mutex<State>,
+}
+
+impl Runner<'_> {
+    /// The core's evaluation on a fresh copy of the scene; `clearance`: each distance
+    /// class's smallest distance at `q_v`, if already known (`Dsm::evaluate_with_clearance`).
+    fn evaluate(&self, q: &[f64], dq: &[f64], q_v: &[f64], clearance: Option<&PerClass<f64>>, record: bool) -> erg_core::Result<Outcome> {
+        let mut state = lock(self.state);
+        let State { dsm, snapshot } = &mut *state;
+        if let Some(s) = self.scene {
+            s.copy_into(snapshot);
+        }
+        let scene = self.scene.map(|_| &*snapshot);
+        let report = match clearance {
+            Some(c) => dsm.evaluate_with_clearance(self.model, self.geometry, scene, q, dq, q_v, c, record)?,
+            None => dsm.evaluate(self.model, self.geometry, scene, q, dq, q_v, record)?,
+        };
+        let pair = report.limiting_pair().and_then(|k| dsm.distance_workspace()?.pairs().get(k).copied());
+        Ok(Outcome { report, pair })
+    }
+}
+
 /// The class names as Python strings, made once (the report is built every tick).
 static CLASS_NAMES: PyOnceLock<[Py<PyString>; CLASSES.len()]> = PyOnceLock::new();
 
 impl Dsm {
+    /// The caller's q, dq, q_v copied (GIL held), in that order.
+    fn inputs(&self, q: &Bound<'_, PyAny>, dq: &Bound<'_, PyAny>, q_v: &Bound<'_, PyAny>) -> Result<Lease<'_, Vec<f64>>> {
+        let n = self.model.nq();
+        let mut input = self.inputs.lease(|| vec![0.0; 3 * n]);
+        for (k, (obj, name)) in [(q, "q"), (dq, "dq"), (q_v, "q_v")].into_iter().enumerate() {
+            read_vector(obj, name, input.get_mut(k * n..(k + 1) * n).ok_or_else(|| invalid("input buffer too small"))?)?;
+        }
+        Ok(input)
+    }
+
+    /// `inputs` as q, dq, q_v.
+    fn split<'a>(&self, input: &'a [f64]) -> [&'a [f64]; 3] {
+        let n = self.model.nq();
+        std::array::from_fn(|k| input.get(k * n..(k + 1) * n).unwrap_or(&[]))
+    }
+
+    fn runner(&self) -> Runner<'_> {
+        Runner { model: &self.model, geometry: self.geometry.as_deref(), scene: self.scene.as_ref().map(|s| s.get()), state: &self.state }
+    }
+
     fn report_dict<'py>(&self, py: Python<'py>, outcome: &Outcome, elapsed: f64) -> Result<Bound<'py, PyDict>> {
         let r = &outcome.report;
         let names = CLASS_NAMES.get_or_init(py, || CLASSES.map(|c| PyString::intern(py, c.name()).unbind()));

@@ -1,6 +1,7 @@
 //! `erg._core.NavigationField`: the navigation field's per-tick evaluation, on the
 //! distances of a robot in a scene.
 
+use erg_core::geometry::DistanceWorkspace;
 use erg_core::navigation::{FieldSettings, NavigationField as CoreField, PairDistances, PairMargin};
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -13,7 +14,7 @@ use crate::scene::Scene;
 /// What `evaluate` returns, in the order of `erg.navigation.FieldValue`'s fields: `rho`,
 /// `attraction`, `joint_range`, `repulsion`, `circulation`, `scale`, `held`,
 /// `active_pairs`, `min_distance`.
-type FieldTuple<'py> = (
+pub(crate) type FieldTuple<'py> = (
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<f64>>,
@@ -97,23 +98,46 @@ impl NavigationField {
         q_r: &Bound<'py, PyAny>,
         scene: Option<&Scene>,
     ) -> Result<Option<FieldTuple<'py>>> {
+        Ok(self.evaluate_then(py, q_v, q_r, scene, |_| Ok(()))?.map(|()| self.value_tuple(py)))
+    }
+}
+
+impl NavigationField {
+    /// The robot the field is for.
+    pub(crate) fn robot(&self) -> &Robot {
+        self.robot.get()
+    }
+
+    /// Evaluates the field at `q_v` towards `q_r` in `scene`, then `then` on the same
+    /// distances at `q_v` (every pair's), GIL released. None, without evaluating, when the
+    /// margins are not current (see `evaluate`).
+    pub(crate) fn evaluate_then<T: Send>(
+        &mut self,
+        py: Python<'_>,
+        q_v: &Bound<'_, PyAny>,
+        q_r: &Bound<'_, PyAny>,
+        scene: Option<&Scene>,
+        then: impl FnOnce(&DistanceWorkspace) -> erg_core::Result<T> + Send,
+    ) -> Result<Option<T>> {
         read_vector(q_v, "q_v", &mut self.q_v)?;
         read_vector(q_r, "q_r", &mut self.q_r)?;
         if !self.field.margins().is_current(&self.q_r, scene.map(Scene::layout_stamp)) {
             return Ok(None);
         }
         let NavigationField { robot, field, q_v: qv, q_r: qr } = self;
-        let evaluated = robot.get().with_distances(py, q_v, scene, |ws| {
+        robot.get().with_distances(py, q_v, scene, |ws| {
             if ws.count() != field.margins().pair_count() {
-                return Ok(false);
+                return Ok(None);
             }
-            field.evaluate(qv, qr, ws).map(|_| true)
-        })?;
-        if !evaluated {
-            return Ok(None);
-        }
-        let v = field.value();
-        Ok(Some((
+            field.evaluate(qv, qr, ws)?;
+            then(ws).map(Some)
+        })
+    }
+
+    /// The last evaluation as the tuple `evaluate` returns.
+    pub(crate) fn value_tuple<'py>(&self, py: Python<'py>) -> FieldTuple<'py> {
+        let v = self.field.value();
+        (
             to_array1(py, &v.rho),
             to_array1(py, &v.attraction),
             to_array1(py, &v.joint_range),
@@ -123,6 +147,6 @@ impl NavigationField {
             to_array1(py, &v.held),
             v.active_pairs,
             v.min_distance,
-        )))
+        )
     }
 }

@@ -65,6 +65,13 @@ impl Robot {
         self.workspace().with_distances(py, &self.model, g, q, scene, f)
     }
 
+    /// g(q) as `gravity` returns it, from a `q` already copied (nq entries).
+    pub(crate) fn gravity_at<'py>(&self, py: Python<'py>, q: &[f64]) -> Result<Bound<'py, PyArray1<f64>>> {
+        let mut ws = self.workspace();
+        let (data, []) = ws.args(self.model.nq(), [])?;
+        Ok(to_array1(py, alg::gravity(&self.model, data, q)?))
+    }
+
     fn frame(&self, frame: Option<&str>) -> Result<usize> {
         Ok(match frame {
             Some(name) => self.model.frame_index(name)?,

@@ -169,6 +169,41 @@ impl Dsm {
         q_v: &[f64],
         record: bool,
     ) -> Result<DsmReport> {
+        self.evaluate_impl(model, geometry, scene, q, dq, q_v, None, record)
+    }
+
+    /// [`evaluate`](Self::evaluate) with each distance class's smallest distance at `q_v`
+    /// already known (`clearance`, e.g. [`DistanceWorkspace::class_minima`] after the
+    /// navigation field's distances at `q_v` in the same scene): the automatic energy
+    /// threshold then evaluates no distances of its own. The same report as
+    /// `evaluate` when `clearance` is what `min_distances` finds at `q_v`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate_with_clearance(
+        &mut self,
+        model: &Model,
+        geometry: Option<&RobotGeometry>,
+        scene: Option<&Scene>,
+        q: &[f64],
+        dq: &[f64],
+        q_v: &[f64],
+        clearance: &PerClass<f64>,
+        record: bool,
+    ) -> Result<DsmReport> {
+        self.evaluate_impl(model, geometry, scene, q, dq, q_v, Some(clearance), record)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate_impl(
+        &mut self,
+        model: &Model,
+        geometry: Option<&RobotGeometry>,
+        scene: Option<&Scene>,
+        q: &[f64],
+        dq: &[f64],
+        q_v: &[f64],
+        clearance: Option<&PerClass<f64>>,
+        record: bool,
+    ) -> Result<DsmReport> {
         let n = model.nq();
         check_vector("q", q, n)?;
         check_vector("dq", dq, n)?;
@@ -176,7 +211,7 @@ impl Dsm {
         let scene = scene.unwrap_or_else(|| EMPTY_SCENE.get_or_init(Scene::new));
         let geometry = geometry.filter(|g| !(scene.is_empty() && g.self_pairs.is_empty()));
         let (dt, steps) = (self.settings.dt, self.steps);
-        let energy_max = self.energy_max(model, geometry, scene, q_v)?;
+        let energy_max = self.energy_max(model, geometry, scene, q_v, clearance)?;
         let s = &self.settings;
         let speeds = class_speeds(scene, s.human_speed);
         let speeds = [speeds.obstacles, speeds.humans, 0.0];
@@ -341,8 +376,9 @@ impl Dsm {
         Ok(report)
     }
 
-    /// The configured `E_max`, or the automatic threshold at `q_v`.
-    fn energy_max(&mut self, model: &Model, geometry: Option<&RobotGeometry>, scene: &Scene, q_v: &[f64]) -> Result<f64> {
+    /// The configured `E_max`, or the automatic threshold at `q_v` (from `clearance`, the
+    /// classes' smallest distances there, when given).
+    fn energy_max(&mut self, model: &Model, geometry: Option<&RobotGeometry>, scene: &Scene, q_v: &[f64], clearance: Option<&PerClass<f64>>) -> Result<f64> {
         let s = &self.settings;
         if let EnergyMax::Fixed(e) = s.energy_max {
             return Ok(e);
@@ -350,11 +386,17 @@ impl Dsm {
         let mut obstacle_margin = f64::INFINITY;
         let mut self_margin = f64::INFINITY;
         if let (Some(g), Some(ws)) = (geometry, self.distances.as_mut()) {
-            forward_kinematics_impl(model, &mut self.data, q_v);
-            let inf = PerClass { obstacles: f64::INFINITY, humans: f64::INFINITY, self_collision: f64::INFINITY };
-            let mins = min_distances(model, &self.data, g, scene, ws, 0.0, &inf)?;
-            obstacle_margin = (mins.obstacles.value - s.obstacles.delta).min(mins.humans.value - s.humans.delta);
-            self_margin = mins.self_collision.value - s.self_collision.delta;
+            let mins = match clearance {
+                Some(c) => *c,
+                None => {
+                    forward_kinematics_impl(model, &mut self.data, q_v);
+                    let inf = PerClass { obstacles: f64::INFINITY, humans: f64::INFINITY, self_collision: f64::INFINITY };
+                    let m = min_distances(model, &self.data, g, scene, ws, 0.0, &inf)?;
+                    PerClass { obstacles: m.obstacles.value, humans: m.humans.value, self_collision: m.self_collision.value }
+                }
+            };
+            obstacle_margin = (mins.obstacles - s.obstacles.delta).min(mins.humans - s.humans.delta);
+            self_margin = mins.self_collision - s.self_collision.delta;
         }
         let delta_q = s.joint_position.delta;
         let range = model.joints.iter().zip(q_v).map(|(j, &v)| (v - j.q_min).min(j.q_max - v) - delta_q);

@@ -312,6 +312,22 @@ fn contact(solver: &mut ConvexSolver, placed: &[Rounded], lengths: &[SquaredLeng
     }
 }
 
+impl DistanceWorkspace {
+    /// Each class's smallest distance over every pair of the last [`distances`] call (∞
+    /// for a class without pairs; a NaN distance counts as −∞): what [`min_distances`]
+    /// finds at `t = 0` without cutoffs, from distances already at hand.
+    pub fn class_minima(&self) -> PerClass<f64> {
+        let mut best = PerClass { obstacles: f64::INFINITY, humans: f64::INFINITY, self_collision: f64::INFINITY };
+        for (pair, r) in self.pairs.iter().zip(&self.results) {
+            let slot = best.get_mut(&pair.kind);
+            if !(r.distance >= *slot) {
+                *slot = if r.distance.is_nan() { f64::NEG_INFINITY } else { r.distance };
+            }
+        }
+        best
+    }
+}
+
 /// Speed bound of the pair's other side (0 for self pairs).
 #[inline]
 fn pair_speed(scene: &Scene, pair: &Pair) -> f64 {
