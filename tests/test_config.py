@@ -27,7 +27,7 @@ ALL_KEYS = {
     "self_collision": {"kappa", "delta", "zeta"},
     "humans": {"kappa", "delta", "zeta", "approach_speed"},
     "navigation": {"eta", "zeta_q", "delta_q", "circulation", "target_relative", "margin_growth"},
-    "governor": {"dt_max"},
+    "governor": {"dt_max", "deceleration"},
     "planner": {"enabled", "clearance", "time_budget", "pickup_delay", "step", "stall_window", "stall_motion",
                 "stall_distance", "switch_radius"},
 }
@@ -63,6 +63,7 @@ FLOAT_KEYS = [
     ("navigation", "delta_q", "nonneg"),
     ("navigation", "circulation", "nonneg"),
     ("governor", "dt_max", "pos"),
+    ("governor", "deceleration", "pos"),
     ("navigation", "margin_growth", "nonneg"),
 ]
 KAPPAS = [(t, k) for t, k, _ in FLOAT_KEYS if k == "kappa"]

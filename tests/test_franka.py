@@ -49,8 +49,10 @@ def run_fake(sc, address: str, feed=None, **faults):
 
 @functools.lru_cache(maxsize=None)
 def reach_run():
-    # Far targets, aggressive gains, noisy velocities: the rate limiter binds.
-    return run_fake(scenario("reach", 0.6, ideal=False), "reach")
+    # Far targets, aggressive gains and velocities 10x noisier than the scenario's (the
+    # governor's step alone keeps the PD part's jumps under 1 N·m a tick): the rate limiter binds.
+    sc = scenario("reach", 0.6, ideal=False)
+    return run_fake(dataclasses.replace(sc, plant={**sc.plant, "noise_dq": 1e-2}), "reach")
 
 
 def test_gravity_is_compensated_once():
@@ -213,9 +215,14 @@ def test_the_real_loop_reproduces_the_simulation(name):
     # loop's first tick comes one cycle after its zero start command, through which an
     # arm heavier than the model would sag. The simulation commands the plant as the arm
     # is commanded (franka=True): the robot refuses a torque faster than 1000 N·m/s, so
-    # the real loop must rate limit, and pose's first ticks (stiff gains, Δ ≈ 4 rad/s)
-    # ask for more.
+    # the real loop must rate limit, and pose's first ticks (stiff gains, Δ ≈ 4 rad/s,
+    # q_v braking at 50 rad/s² instead of the default 2, which keeps the jumps under the
+    # limit) ask for more.
     sc = scenario(name, 0.5, plant={})
+    if name == "pose":
+        config = sc.config.to_dict()
+        config["governor"]["deceleration"] = 50.0
+        sc = dataclasses.replace(sc, config=erg.Config.from_dict(config))
     expected = simulate(sc, franka=True).log
     result, sim = run_fake(sc, f"same-{name}")
     got = result.log

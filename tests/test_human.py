@@ -289,11 +289,11 @@ def test_human_approach_with_the_speed_bound_keeps_clear_and_rests():
     _assert_monitor_sees_no_contact("human-approach")
     halts = _halted_long(run)
     assert halts, "the person must bring the arm to a halt"
-    # README: Δ = 0 at 0.96 s; at rest 0.90 s later (predicted 1.43 s); resumes at 5.55 s
+    # README: Δ = 0 at 0.94 s; at rest 0.90 s later (predicted 1.43 s); resumes at 5.56 s
     h = halts[0]
-    assert h["start"] == pytest.approx(0.956, abs=0.01) and h["end"] == pytest.approx(5.546, abs=0.01)
-    assert h["time_to_rest"] == pytest.approx(0.897, abs=0.01)
-    assert h["predicted_time_to_rest"] == pytest.approx(1.434, abs=0.01)
+    assert h["start"] == pytest.approx(0.942, abs=0.01) and h["end"] == pytest.approx(5.559, abs=0.01)
+    assert h["time_to_rest"] == pytest.approx(0.903, abs=0.01)
+    assert h["predicted_time_to_rest"] == pytest.approx(1.428, abs=0.01)
     _assert_rests_in_the_reported_time(run)
     assert m["target"]["met"]
 
@@ -312,10 +312,10 @@ def test_human_approach_without_the_speed_bound_reports(record_property):
     record_property("human_approach_without_bound", numbers)
     print("human-approach, approach_speed = 0:", numbers)
     # the arm keeps working beside the person (Δ = 0 only for moments, no halt over
-    # 0.2 s), 0.135 m from them at the closest, and reaches its target
+    # 0.2 s), 0.133 m from them at the closest, and reaches its target
     assert numbers["violations"] == 0 and not _halted_long(run)
     assert np.mean(run.log["delta"] > 0.0) > 0.95
-    assert numbers["min_human_distance"] == pytest.approx(0.135, abs=1.5e-3)
+    assert numbers["min_human_distance"] == pytest.approx(0.133, abs=1.5e-3)
     assert m["target"]["met"]
     _assert_monitor_sees_no_contact("human-approach", 0.0)
     _assert_rests_in_the_reported_time(run)

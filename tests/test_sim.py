@@ -22,13 +22,13 @@ from erg.sim import CLASSES, simulate
 # target is reached (or, for "infeasible", settled), the smallest obstacle distance
 # (people included) or robot–person distance.
 README = {
-    "reach": {"duration": 6.0, "reached": 4.67},
-    "obstacles": {"duration": 14.0, "reached": 9.18, "min_distance": 0.041},
-    "walls": {"duration": 16.0, "reached": 9.86, "min_distance": 0.048},
-    "pose": {"duration": 10.0, "reached": 7.27},
+    "reach": {"duration": 6.0, "reached": 4.57},
+    "obstacles": {"duration": 14.0, "reached": 9.26, "min_distance": 0.041},
+    "walls": {"duration": 16.0, "reached": 9.91, "min_distance": 0.048},
+    "pose": {"duration": 10.0, "reached": 7.10},
     "infeasible": {"duration": 8.0, "settled": 1.75, "min_distance": 0.064},
-    "human-pass": {"duration": 7.0, "reached": 4.05, "min_human": 0.061},
-    "human-approach": {"duration": 9.0, "reached": 6.89, "min_human": 0.241},
+    "human-pass": {"duration": 7.0, "reached": 4.21, "min_human": 0.061},
+    "human-approach": {"duration": 9.0, "reached": 6.62, "min_human": 0.239},
 }
 TIME_TOL = 0.06  # s: the README's 0.1 s rounding
 DIST_TOL = 1.5e-3  # m: its 1 mm rounding
@@ -121,15 +121,16 @@ def test_log_and_metrics_are_consistent(run, tmp_path):
 
 @pytest.mark.slow
 def test_reach_binds_torque_and_speed_limits():
-    """The reach scenario presses on its limits (README: the shoulder torque 0.42 N·m from
-    87 in the first ticks, the joint and end-effector speeds 0.11 rad/s and 0.053 m/s from
-    theirs). The torque comes within δ = 1 N·m: the plant's unmodelled 1 kg payload pulls
-    the arm off the predicted track while the gravity offset builds up."""
+    """The reach scenario presses on its limits (README: the shoulder torque 1.0 N·m from
+    87 in the first 0.1 s, the joint and end-effector speeds 0.11 rad/s and 0.058 m/s from
+    theirs). The step spends at most the DSM's torque margin, so the command (on the
+    controller's model) comes to δ = 1 N·m of the limit and no closer, although the plant's
+    unmodelled 1 kg payload pulls the arm off the predicted track."""
     m = scenario_runs.run("reach").metrics["classes"]
-    assert m["torque"]["worst_margin"] == pytest.approx(0.42, abs=0.05)  # N·m of 87 (δ = 1)
-    assert m["torque"]["worst_time"] < 0.05
+    assert m["torque"]["worst_margin"] == pytest.approx(1.0, abs=0.02)  # N·m of 87 (δ = 1)
+    assert m["torque"]["worst_time"] < 0.1
     assert m["joint_speed"]["worst_margin"] == pytest.approx(0.11, abs=0.01)  # rad/s (δ = 0.1)
-    assert m["ee_linear_speed"]["worst_margin"] == pytest.approx(0.053, abs=0.005)  # m/s (δ = 0.05)
+    assert m["ee_linear_speed"]["worst_margin"] == pytest.approx(0.058, abs=0.005)  # m/s (δ = 0.05)
     # and the monitor's ratios say the same of the true state (Pinocchio, URDF limits)
     rep = scenario_runs.report("reach")
     assert 0.95 < rep.torque <= 1.0 and 0.9 < rep.joint_speed <= 1.0 and 0.95 < rep.ee_linear <= 1.0
