@@ -462,15 +462,31 @@ def test_step_info_and_one_crossing(gov):
     assert calls == ["field and dsm", "gravity"]
     info = gov.info
     assert info["delta"] >= 0.0
-    # q_v ← q_v + dt·Δ·ρ, Δ braked to √(2·a·|q_r − q_v|∞) on the way in (docs/method.md §3.3).
-    delta, far = info["delta"], np.abs(gov.q_r - Q_START).max()
-    speed = min(delta, np.sqrt(2.0 * gov.config.governor.deceleration * far))
-    expected = Q_START + 1e-3 * speed * info["rho"]
+    # q_v ← q_v + dt·Δ·ρ; Q_START + 0.2 puts the hand 9 cm inside a sphere, and q_v does
+    # not brake into an inadmissible target (it settles where ρ = 0 instead).
+    assert not gov.field.target_admissible
     assert info["step_scale"] == 1.0
-    np.testing.assert_allclose(q_v, expected, atol=1e-15)
+    np.testing.assert_allclose(q_v, Q_START + 1e-3 * info["delta"] * info["rho"], atol=1e-15)
     assert set(info["classes"]) >= {"torque", "joint_position", "obstacles", "self_collision", "terminal"}
     assert info["limiting_class"] in info["classes"]
     assert 0.0 < info["dsm_share"] <= 1.0 and info["compute_time"] > 0.0
+
+
+@pytest.mark.parametrize("offset", [np.full(7, 0.02), np.eye(7)[0] * 0.3])
+def test_step_brakes_into_an_admissible_target(offset):
+    # Into an admissible target Δ is braked to √(2·a·|q_r − q_v|∞) (docs/method.md §3.3):
+    # 0.02 rad away the brake binds (0.28 < Δ ≈ 1 rad/s), 0.3 rad away it does not (1.10).
+    g = erg.Governor(ROBOT, scenes.benchmark_scene()[0], CFG)
+    g.reset(Q_START)
+    g.set_target(Q_START + offset)
+    q_v = g.step(Q_START, np.zeros(7), 1e-3)
+    info = g.info
+    assert g.field.target_admissible and info["step_scale"] == 1.0 and not info["at_target"]
+    far = np.abs(offset).max()
+    brake = np.sqrt(2.0 * CFG.governor.deceleration * far)
+    assert (brake < info["delta"]) == (far < 0.1)
+    speed = min(info["delta"], brake)
+    np.testing.assert_allclose(q_v, Q_START + 1e-3 * speed * info["rho"], atol=1e-15)
 
 
 def test_step_info_is_the_steps_own(gov):
