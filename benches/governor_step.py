@@ -33,7 +33,10 @@ def main() -> None:
 
     robot = erg.panda()
     scene, _ = scenes.benchmark_scene()
-    config = erg.Config(prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT, "mode": args.mode})
+    # The target is set again every tick (to time one step over and over): with planning
+    # on, each set_target would start a plan; a real loop sets a target once.
+    config = erg.Config(prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT, "mode": args.mode},
+                        planner={"enabled": False})
     gov = erg.Governor(robot, scene, config)
     q, dq, q_v = benchmark.benchmark_state(robot.q_min, robot.q_max)
     gov.reset(q_v)

@@ -44,9 +44,12 @@ def main() -> None:
     robot = erg.panda()
     scene, _ = scenes.benchmark_scene()
     person = scene.human_ids[0]
+    # The target is set again every tick (to time one step over and over): with planning
+    # on, each set_target would start a plan; a real loop sets a target once.
     config = erg.Config(
         prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT, "mode": args.mode},
         humans={"approach_speed": args.approach_speed},
+        planner={"enabled": False},
     )
     gov = erg.Governor(robot, scene, config)
     q, dq, q_v = benchmark.benchmark_state(robot.q_min, robot.q_max)

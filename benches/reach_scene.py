@@ -59,6 +59,7 @@ def sample_targets(robot, scene, config, n: int, seed: int, margin: str) -> list
 def run(robot, scene, config, q_r, duration: float) -> dict:
     plant = Plant.panda()
     gov = erg.Governor(robot, scene, config)
+    gov.detour.replayable = True  # simulated time: a plan arrives at the same tick every run
     q0 = np.array(benchmark.Q_START)
     plant.reset(q0)
     gov.reset(q0)

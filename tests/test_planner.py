@@ -19,10 +19,11 @@ import erg
 from erg import benchmark, scenes
 from erg.planner import PathPlanner, StallMonitor
 from safety_monitor import SafetyMonitor
-from test_governor import CFG as FIELD_ALONE
+from test_governor import CFG as DEFAULT
 from test_governor import Q_START, ROBOT, SETTLED, Worker, _scene_of, _sphere, assert_safe
 
-CFG = FIELD_ALONE.updated({"planner": {"enabled": True}})  # planning is off by default
+CFG = DEFAULT.updated({"planner": {"enabled": True}})  # planning is on by default, as here
+FIELD_ALONE = DEFAULT.updated({"planner": {"enabled": False}})
 
 DELTA = {"obstacles": CFG.obstacles.delta, "humans": CFG.humans.delta, None: CFG.self_collision.delta}
 
@@ -238,6 +239,28 @@ def test_blocked_straight_edge_gives_a_detour_to_follow():
     assert step @ waypoint > 0.0 and not np.allclose(q_v, q_alone)
 
 
+def test_the_same_target_set_again_keeps_its_plan_and_a_new_one_replans():
+    # A loop that streams an unchanged target must not restart the search every tick.
+    q_r, obstacles = fence()
+    gov = erg.Governor(ROBOT, _scene_of(obstacles)(), CFG.updated({"planner": {"pickup_delay": 0.0}}))
+    gov.reset(Q_START)
+    gov.set_target(q_r)
+    thread = gov.detour._thread
+    for _ in range(3):
+        gov.set_target(q_r.copy())
+    assert gov.detour._thread is thread and gov.detour.plans == 1 and gov.detour.state == "planning"
+    thread.join()
+    gov.step(Q_START, np.zeros(7), 1e-3)
+    path = gov.detour.waypoints
+    assert gov.detour.state == "following"
+    gov.set_target(q_r.copy())
+    assert gov.detour.waypoints is path and gov.detour.plans == 1
+    other = q_r + 0.01
+    gov.set_target(other)  # another target: the old path is dropped, a new plan starts
+    assert gov.detour.waypoints is None and gov.detour.state == "planning" and gov.detour.plans == 1
+    assert gov.detour._thread is not thread
+
+
 def test_a_plan_is_taken_up_after_pickup_delay_and_replayable_runs_repeat():
     """Not before ``pickup_delay`` of step time, even when the plan is long done; a
     replayable detour (what ``erg simulate`` uses) takes it up exactly then, so two runs
@@ -275,13 +298,14 @@ class _FieldAlone:
         return q_r
 
 
-def test_planning_off_by_default_reproduces_the_field_alone():
-    """The default configuration does not plan, and gives the same q_v, bit for bit, as a
-    governor that aims at the target only, on the fence where a detour would be planned."""
-    assert erg.Config().planner.enabled is False
+def test_planning_off_reproduces_the_field_alone():
+    """The default configuration plans; ``enabled = false`` does not, and gives the same
+    q_v, bit for bit, as a governor that aims at the target only, on the fence where a
+    detour would be planned."""
+    assert erg.Config().planner.enabled is True
     q_r, obstacles = fence()
     scene = _scene_of(obstacles)()
-    gov, ref = erg.Governor(ROBOT, scene), erg.Governor(ROBOT, scene, CFG)
+    gov, ref = erg.Governor(ROBOT, scene, FIELD_ALONE), erg.Governor(ROBOT, scene, CFG)
     ref.detour = _FieldAlone()
     for g in (gov, ref):
         g.reset(Q_START)

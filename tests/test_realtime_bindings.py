@@ -485,7 +485,9 @@ def test_scene_copy_from():
 
 def test_step_and_torque_allocate_nothing_in_rust():
     scene, _ = scenes.benchmark_scene()
-    config = erg.Config(prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT})
+    # The counter is process-wide: a planner thread (it runs beside the ticks, and may
+    # allocate) would be counted with the tick's allocations.
+    config = erg.Config(prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT}, planner={"enabled": False})
     gov = erg.Governor(ROBOT, scene, config)
     gov.reset(Q_V)
     gov.set_target(np.clip(Q_V + benchmark.QV_OFFSET, ROBOT.q_min, ROBOT.q_max))

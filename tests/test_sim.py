@@ -23,8 +23,8 @@ from erg.sim import CLASSES, simulate
 # (people included) or robot–person distance.
 README = {
     "reach": {"duration": 6.0, "reached": 4.57},
-    "obstacles": {"duration": 14.0, "reached": 9.26, "min_distance": 0.041},
-    "walls": {"duration": 16.0, "reached": 9.91, "min_distance": 0.048},
+    "obstacles": {"duration": 14.0, "reached": 10.44, "min_distance": 0.050},
+    "walls": {"duration": 16.0, "reached": 9.69, "min_distance": 0.061},
     "pose": {"duration": 10.0, "reached": 7.10},
     "infeasible": {"duration": 8.0, "settled": 1.75, "min_distance": 0.064},
     "human-pass": {"duration": 7.0, "reached": 4.21, "min_human": 0.061},

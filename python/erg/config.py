@@ -762,9 +762,9 @@ class PlannerConfig(_Table):
         "switch_radius": _positive,
     }
 
-    # Off by default for now: a plan is picked up when its background thread finishes, so
-    # a simulation with planning depends on wall-clock timing (not replayable bit for bit).
-    enabled: bool = False
+    # On: without it a target behind a post or a local minimum of the field is a stall.
+    # `erg simulate` waits for each plan at its pickup tick, so its runs stay replayable.
+    enabled: bool = True
     # 3 cm beyond δ: room for the field's repulsion to leave the path's line a little
     # without the path hugging obstacles; narrow passages of the benchmark scene still fit.
     clearance: float = 0.03

@@ -203,6 +203,7 @@ class Detour:
         self._generation += 1
         self._pending = None
         self.waypoints: np.ndarray | None = None
+        self._goal: np.ndarray | None = None
         self.index = 0
         self.plans = 0
         self.last_plan: Plan | None = None
@@ -210,10 +211,15 @@ class Detour:
         self.stall.reset()
 
     def set_target(self, q_v: np.ndarray, q_r: np.ndarray) -> None:
-        """A new target: drop the old path and plan from ``q_v`` in the background."""
+        """A new target: drop the old path and plan from ``q_v`` in the background. The
+        target being planned for or followed, set again (a loop that streams an unchanged
+        target), keeps its plan and starts nothing."""
         if not self.enabled:
             return
+        if self.state in ("planning", "following") and np.array_equal(q_r, self._goal):
+            return
         self.reset()
+        self._goal = q_r.copy()
         self._request(q_v, q_r)
 
     def _request(self, q_v: np.ndarray, q_r: np.ndarray) -> None:

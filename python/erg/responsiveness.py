@@ -168,6 +168,7 @@ def run_to_target(gov, plant, q0, q_r=None, *, pose=None, duration: float = 8.0,
     dt = plant.dt
     scene = gov.scene if scene is None else scene
     plant.reset(q0)
+    gov.detour.replayable = True  # simulated time: a plan arrives at the same tick every run
     gov.reset(q0)
     if pose is None:
         gov.set_target(q_r)
