@@ -162,7 +162,8 @@ def run_to_target(gov, plant, q0, q_r=None, *, pose=None, duration: float = 8.0,
         distance_stride: distances of the true state are checked every this many ticks.
         scene: the scene the distances are checked against (default: the governor's).
         v_max, omega_max: the Cartesian speed limits, m/s and rad/s.
-        stop_on_stall: stop as soon as the governor reports ``info["stalled"]``.
+        stop_on_stall: stop as soon as the governor reports ``info["stalled"]`` with no
+            detour left to try (planning off, or out of plans).
     """
     robot = gov.robot
     dt = plant.dt
@@ -212,7 +213,7 @@ def run_to_target(gov, plant, q0, q_r=None, *, pose=None, duration: float = 8.0,
         k += 1
         if arrived is not None and landed is not None and k * dt - max(arrived, landed) >= hold:
             break
-        if stop_on_stall and info["stalled"]:
+        if stop_on_stall and info["stalled"] and gov.detour.state in ("off", "failed"):
             stalled = True
             break
     q, _ = plant.state
