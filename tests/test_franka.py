@@ -375,6 +375,20 @@ def test_run_plots_from_the_measured_state(tmp_path):
     assert {p.name for p in save_plots(result, tmp_path)} >= {"joint_positions.png", "torques.png"}
 
 
+def test_run_declares_the_load_given_on_the_command_line(tmp_path):
+    out = tmp_path / "run"
+    r = erg_cli("reach", "--fake", "--duration", 0.02, "--out", out, "--no-plots", "--load", 0.5,
+                "--load-com", 0, 0, 0.05)
+    assert r.returncode in (0, 1, 3), r.stderr
+    assert json.loads((out / "metrics.json").read_text())["load"] == {"mass": 0.5, "com": [0.0, 0.0, 0.05]}
+
+
+@pytest.mark.parametrize("args", [("--load", -1), ("--load", "nan"), ("--load", 1, "--load-com", 0, "inf", 0)])
+def test_run_refuses_a_bad_load(args):
+    r = erg_cli("reach", "--fake", *args)
+    assert r.returncode == 2 and "--load" in r.stderr
+
+
 def test_run_needs_an_address_or_fake():
     r = erg_cli("reach")
     assert r.returncode == 2 and "--robot-ip IP is required" in r.stderr

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 import time
 from pathlib import Path
@@ -194,6 +195,12 @@ def _run(args: argparse.Namespace) -> int:
         scenario = load(args.scenario)
         if args.duration is not None:
             scenario = scenario.with_duration(args.duration)
+        if not (math.isfinite(args.load) and args.load >= 0.0):
+            raise ValueError(f"--load must be a mass >= 0 kg, got {args.load}")
+        if not all(math.isfinite(c) for c in args.load_com):
+            raise ValueError(f"--load-com must be three finite numbers (m), got {args.load_com}")
+        # A point mass: libfranka takes the inertia about the centre of mass.
+        payload = (args.load, np.array(args.load_com), np.zeros((3, 3))) if args.load > 0.0 else None
         if args.fake:
             args.robot_ip = args.robot_ip or "fake"
             from . import fake_franka as franka
@@ -226,7 +233,7 @@ def _run(args: argparse.Namespace) -> int:
         robot = franka.Robot(args.robot_ip, franka.RealtimeConfig.kIgnore if args.ignore_realtime
                              else franka.RealtimeConfig.kEnforce)
         t0 = time.perf_counter()
-        result = run(scenario, robot, franka=franka, progress=ProgressBar(scenario.duration, "run"),
+        result = run(scenario, robot, franka=franka, progress=ProgressBar(scenario.duration, "run"), load=payload,
                      budget=args.budget * 1e-3, **({"clock": sim.clock} if args.fake else {}))
     except franka_errors(franka) as exc:
         hint = " (no real-time kernel? try --ignore-realtime)" if type(exc).__name__ == "RealtimeException" else ""
@@ -332,6 +339,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--duration", metavar="S", type=float, help="run time, s (default: the scenario's)")
     run.add_argument("--out", metavar="DIR", help="output folder (default: erg-out/<scenario name>-run)")
     run.add_argument("--yes", action="store_true", help="do not ask for confirmation")
+    run.add_argument("--load", metavar="KG", type=float, default=0.0,
+                     help="the payload's mass, declared to the robot (set_load) and to the governor's model "
+                          "(default 0: none)")
+    run.add_argument("--load-com", metavar=("X", "Y", "Z"), type=float, nargs=3, default=[0.0, 0.0, 0.0],
+                     help="its centre of mass in the flange frame, m (default 0 0 0)")
     run.add_argument("--fake", action="store_true",
                      help="drive erg.fake_franka's simulated Panda (the scenario's plant) in real time instead")
     run.add_argument("--budget", metavar="MS", type=float, default=0.5,

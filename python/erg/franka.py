@@ -316,7 +316,8 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
         (``q``, ``dq`` measured) plus ``deadline_miss``, ``robot_time`` and
         ``control_command_success_rate`` (N,), ``tau_sent`` (N, nq, NaN on a miss);
         its ``metrics`` the simulation's plus ``deadline_misses``,
-        ``control_command_success_rate`` (min, mean), ``stop`` (:class:`Stop` as a dict).
+        ``control_command_success_rate`` (min, mean), ``stop`` (:class:`Stop` as a dict),
+        ``load`` (the declared ``mass`` kg and ``com`` m, flange frame).
         A libfranka error raised before the motion started propagates.
     """
     model = scenario.build_robot()
@@ -368,5 +369,6 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
         control_command_success_rate={"min": float(rate.min()) if n else None,
                                       "mean": float(rate.mean()) if n else None},
         stop={"reason": stop.reason, "rest": stop.rest},
+        load={"mass": arm.load[0], "com": arm.load[1].tolist()},
     )
     return SimResult(scenario, arrays, metrics)
