@@ -156,6 +156,24 @@ def test_contact_says_what_the_arm_was_doing():
     assert contact(log)["contact.time"] is None
 
 
+def test_summary_says_which_contacts_the_guarantee_covers():
+    """A contact with Δ = 0 from the first tick (started outside the safe set) or after a
+    halt of at least the horizon is beyond the guarantee; any other is the governor's."""
+    from erg.campaign.results import _violations
+    from erg.metrics import CLASSES
+
+    def row(index, time=None, halted_for=None, speed=0.0):
+        r = {"index": index, "violations": int(time is not None), "contact.time": time,
+             "contact.halted_for": halted_for, "contact.arm_speed": speed}
+        return r | {f"classes.{name}.violations": int(time is not None and name == "obstacles") for name in CLASSES}
+
+    rows = [row(0), row(1, 0.3, 0.3), row(2, 1.9, 0.6, 0.05), row(3, 1.0, 0.2), row(4, 1.0, 0.0, 0.4)]
+    c = _violations(rows, 0.5)["contacts"]
+    assert (c["episodes"], c["halted_from_start"], c["halted_beyond_horizon"], c["unexplained"]) == (4, 1, 1, [3, 4])
+    assert c["arm_moving"] == [2, 4] and c["arm_at_rest_after_halt"] == 2
+    assert _violations(rows, 0.1)["contacts"]["unexplained"] == [4]  # a shorter horizon covers less
+
+
 @pytest.mark.parametrize("text, message", [
     ("[plant]\nviscus = 0.1\n", "did you mean 'viscous'"),
     ("[plant]\nviscous = [0.2, 0.1]\n", "plant.viscous must have lo <= hi"),

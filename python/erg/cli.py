@@ -163,6 +163,11 @@ def _campaign(args: argparse.Namespace) -> int:
     print(f"{summary['episodes']} episodes ({', '.join(f'{k} {n}' for k, n in summary['engines'].items())}) "
           f"in {wall:.1f} s")
     print(f"episodes with a violation: {v['episodes']}" + (f" ({per_class})" if per_class else ""))
+    c = v["contacts"]
+    if c["episodes"]:
+        print(f"contacts: {c['episodes']}: Δ = 0 from the start {c['halted_from_start']}, after a halt of at least "
+              f"the {c['horizon']:g} s horizon {c['halted_beyond_horizon']}, others (the guarantee's) "
+              f"{len(c['unexplained'])}" + (f": episodes {c['unexplained'][:10]}" if c["unexplained"] else ""))
     print(f"expectation met (reach rate): {summary['reach_rate']:.1%}; time to target p50 "
           + ("—" if ttt["p50"] is None else f"{ttt['p50']:.2f} s, p90 {ttt['p90']:.2f} s"))
     for name, d in summary["min_distance"].items():

@@ -96,7 +96,7 @@ def _percentiles(values: list[float]) -> dict[str, float | None]:
             "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
-def _violations(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def _violations(rows: list[dict[str, Any]], horizon: float) -> dict[str, Any]:
     by_class = {}
     for name in CLASSES:
         hit = [r["index"] for r in rows if r[f"classes.{name}.violations"] > 0]
@@ -106,20 +106,40 @@ def _violations(rows: list[dict[str, Any]]) -> dict[str, Any]:
     # The arm at rest after a halt: the obstacle or person came to it (README: "a person can
     # still walk into a stopped arm"); the others are the governor's to answer for.
     stopped = [r["index"] for r in touched if r["contact.halted_for"] > 0.0 and r["contact.arm_speed"] < REST_SPEED]
+    # What the guarantee says of each contact: none if Δ was 0 from the first tick (the
+    # episode began outside the safe set), none if Δ had been 0 for at least the prediction
+    # horizon (the DSM covers the obstacles' and people's speed bounds over the horizon only;
+    # beyond it the terminal set assumes they stand still, docs/method.md §10.3). Any other
+    # contact is one the governor should have prevented.
+    from_start = [r["index"] for r in touched if r["contact.halted_for"] > 0.0
+                  and r["contact.halted_for"] >= r["contact.time"] - 1e-9]
+    beyond = [r["index"] for r in touched if r["index"] not in from_start and r["contact.halted_for"] >= horizon]
     return {"episodes": sum(r["violations"] > 0 for r in rows), "by_class": by_class,
             "contacts": {"episodes": len(touched), "arm_at_rest_after_halt": len(stopped),
-                         "arm_moving": [r["index"] for r in touched if r["index"] not in stopped][:100]}}
+                         "arm_moving": [r["index"] for r in touched if r["index"] not in stopped][:100],
+                         "horizon": horizon, "halted_from_start": len(from_start),
+                         "halted_beyond_horizon": len(beyond),
+                         "unexplained": [r["index"] for r in touched
+                                         if r["index"] not in from_start and r["index"] not in beyond][:100]}}
 
 
-def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def summarize(rows: list[dict[str, Any]], horizon: float) -> dict[str, Any]:
     """The campaign's summary (``summary.json``).
+
+    Args:
+        rows: the episodes' rows.
+        horizon: the episodes' prediction horizon, s (``[prediction] horizon``).
 
     Returns:
         ``episodes``; ``engines`` (episodes per engine); ``violations`` (episodes with
         any; per class the episodes, the violating ticks and up to 100 episode indices;
         ``contacts``: the episodes in which the arm touched an obstacle or a person, how
         many with the arm at rest after a halt — the obstacle came to the stopped arm —
-        and up to 100 of the others), and the same for the episodes ``within_bounds``; ``reach_rate`` (the
+        and up to 100 of the others; how many with Δ = 0 from the first tick
+        (``halted_from_start``: the episode began outside the safe set), how many after Δ
+        had been 0 for at least ``horizon`` (``halted_beyond_horizon``: beyond what the
+        prediction covers), and up to 100 of the rest, ``unexplained``: contacts the
+        guarantee covers), and the same for the episodes ``within_bounds``; ``reach_rate`` (the
         fraction of episodes whose expectation was met: target reached, or for an
         inadmissible one, settled at an approximation) with its parts
         (``targets``); ``time_to_target`` (s from a reached target's setting to its
@@ -149,8 +169,8 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return {
         "episodes": n,
         "engines": engines,
-        "violations": _violations(rows),
-        "within_bounds": {"episodes": len(inside), "violations": _violations(inside)},
+        "violations": _violations(rows, horizon),
+        "within_bounds": {"episodes": len(inside), "violations": _violations(inside, horizon)},
         "reach_rate": sum(bool(r["target.met"]) for r in rows) / n if n else None,
         "targets": {
             "reach": {"episodes": len(reach), "reached": sum(bool(r["target.met"]) for r in reach)},

@@ -87,7 +87,8 @@ def run_campaign(spec: dict[str, Any], episodes: int, out: str | Path, *, seed: 
         print(f"erg campaign: engine {', '.join(missing)} not installed; episodes use "
               f"{', '.join(spec['plant']['engine'])}", file=sys.stderr)
     # A spec whose episodes the scenario parser refuses fails here, not in every worker.
-    episode_scenario(episode_text(spec, seed, 0)[0], 0)
+    # Every episode has the spec's [config], so the first one's horizon is theirs.
+    horizon = episode_scenario(episode_text(spec, seed, 0)[0], 0).config.prediction.horizon
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _check_resume(out, spec, seed)
@@ -110,7 +111,7 @@ def run_campaign(spec: dict[str, Any], episodes: int, out: str | Path, *, seed: 
 
     rows = [r for r in journal.sorted_rows() if r["index"] < episodes]
     write_parquet(rows, out / "rows.parquet")
-    summary = {"seed": seed, **summarize(rows), "engines_missing": missing}
+    summary = {"seed": seed, **summarize(rows, horizon), "engines_missing": missing}
     save_histograms(rows, out)
     folder = out / "worst"
     folder.mkdir(exist_ok=True)
