@@ -261,6 +261,32 @@ def test_the_same_target_set_again_keeps_its_plan_and_a_new_one_replans():
     assert gov.detour._thread is not thread
 
 
+def test_undo_step_holds_q_v_and_keeps_the_detour():
+    # A missed deadline takes the step back (erg.sim.control_loop): q_v returns to its
+    # value before it, while the path being followed, the target and the plan count stay.
+    q_r, obstacles = fence()
+    gov = erg.Governor(ROBOT, _scene_of(obstacles)(), CFG.updated({"planner": {"pickup_delay": 0.0}}))
+    gov.undo_step()  # before any reset or step: nothing to take back
+    gov.reset(Q_START)
+    gov.undo_step()
+    assert np.array_equal(gov.q_v, Q_START)
+    gov.set_target(q_r)
+    gov.detour._thread.join()
+    for _ in range(5):
+        gov.step(Q_START, np.zeros(7), 1e-3)
+    path, index, before = gov.detour.waypoints, gov.detour.index, gov.q_v
+    moved = gov.step(Q_START, np.zeros(7), 1e-3)
+    assert not np.array_equal(moved, before)
+    gov.undo_step()
+    assert np.array_equal(gov.q_v, before) and np.array_equal(gov.q_r, q_r)
+    assert gov.detour.state == "following" and gov.detour.waypoints is path and gov.detour.index == index
+    assert gov.detour.plans == 1
+    gov.undo_step()  # only the last step is taken back
+    assert np.array_equal(gov.q_v, before)
+    np.testing.assert_array_equal(gov.torque(Q_START, np.zeros(7)),
+                                  np.clip(gov._kp * (before - Q_START) + ROBOT.gravity(Q_START), -ROBOT.tau_max, ROBOT.tau_max))
+
+
 def test_a_plan_is_taken_up_after_pickup_delay_and_replayable_runs_repeat():
     """Not before ``pickup_delay`` of step time, even when the plan is long done; a
     replayable detour (what ``erg simulate`` uses) takes it up exactly then, so two runs

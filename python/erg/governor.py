@@ -119,6 +119,7 @@ class Governor:
         self._q_min, self._q_max = np.array(robot.q_min), np.array(robot.q_max)
         self._torque_clipped = np.zeros(self.nq)
         self._q_v = np.zeros(self.nq)
+        self._q_v_before: np.ndarray | None = None  # for undo_step
         self._q_r = np.zeros(self.nq)
         self._ready = False
         self._still_since = np.zeros(self.nq)  # q_v where it was last seen moving
@@ -233,6 +234,7 @@ class Governor:
                 stacklevel=2,
             )
         self._q_v, self._q_r = q, q.copy()
+        self._q_v_before = None
         self._ready = True
         self._info, self._last = {}, None
         self._new_target()
@@ -243,6 +245,19 @@ class Governor:
         the stall clock."""
         self.field.set_target(self._q_r)
         self._still_since, self._still = self._q_v, 0.0
+
+    def undo_step(self) -> None:
+        """Take back the last :meth:`step`: ``q_v`` returns to its value before it.
+        Real-time (no computation).
+
+        For a step whose command was not sent (a missed deadline): the arm was not
+        commanded towards the new ``q_v``, so the loop holds the old one, which an earlier
+        step admitted. The target, the field's margins and any detour being followed stay
+        as they are (``reset`` and ``set_target`` would drop the path and plan again). A
+        second call, or a call before any step since :meth:`reset`, does nothing.
+        """
+        if self._q_v_before is not None:
+            self._q_v, self._q_v_before = self._q_v_before, None
 
     def set_target(self, q_r) -> None:
         """Set the joint-space target. It need not be admissible: ``q_v`` then settles at
@@ -366,7 +381,7 @@ class Governor:
             nf, delta = self.dsm.evaluate_with_field(self.field, q, dq, q_v, q_r)
         except Exception as exc:
             self._info = {"ok": False, "error": f"{type(exc).__name__}: {exc}", "compute_time": time.perf_counter() - start}
-            self._last = None
+            self._last, self._q_v_before = None, None
             raise
 
         e = q_r - q_v
@@ -405,7 +420,7 @@ class Governor:
             q_v = q_v + step * step_scale
         else:
             q_v = q_r if land else q_v + step
-        self._q_v = q_v
+        self._q_v_before, self._q_v = self._q_v, q_v
         if np.abs(q_v - self._still_since).max() > STALL_MOTION:
             self._still_since, self._still = q_v, 0.0
         else:

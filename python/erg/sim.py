@@ -274,7 +274,6 @@ def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, 
             feed(scene)
 
         q_m, dq_m = arm.measure()
-        q_v_before = gov.q_v if deadline is not None else None
         t0 = time.perf_counter()
         q_v = gov.step(q_m, dq_m, DT)
         tau = gov.torque(q_m, dq_m)
@@ -283,11 +282,9 @@ def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, 
 
         q, dq = arm.state
         if deadline is not None and deadline():
-            # Too late to send: hold q_v (reset keeps the exact value; the target stays).
-            q_r = gov.q_r
-            gov.reset(q_v_before)
-            gov.set_target(q_r)
-            q_v = q_v_before
+            # Too late to send: hold q_v (the target and any detour stay).
+            gov.undo_step()
+            q_v = gov.q_v
             col["deadline_miss"][k] = True
         else:
             arm.step(tau)
