@@ -129,10 +129,14 @@ def test_a_slow_tick_sends_nothing_late_and_holds_q_v():
     assert sim.late_commands == 0  # nothing stale reached the robot
     np.testing.assert_array_equal(log["q_v"][60], log["q_v"][59])  # held
     assert np.isnan(log["tau_sent"][60]).all()
-    # The robot ran on through the stall (two cycles on the held command), and the
-    # loop went on with the newest state; q_v moves again.
+    # The robot ran on through the stall (two cycles on the held command); the next tick
+    # does not step: it sends PD+g on the held q_v from the newest state at once, and
+    # the one after steps again.
     assert log["robot_time"][61] - log["robot_time"][60] == pytest.approx(2e-3)
-    assert np.abs(log["q_v"][61] - log["q_v"][60]).max() > 0.0
+    assert np.flatnonzero(log["held"]).tolist() == [61] and result.metrics["held_ticks"] == 1
+    np.testing.assert_array_equal(log["q_v"][61], log["q_v"][59])
+    np.testing.assert_array_equal(log["tau_sent"][61], sim.commands[61])  # sent, PD+g on the held q_v
+    assert np.abs(log["q_v"][62] - log["q_v"][61]).max() > 0.0
     assert result.metrics["stop"]["reason"] is None and not sim.errors
 
 
@@ -257,7 +261,7 @@ def test_scene_feed_applies_the_newest_post_from_another_thread():
 
 
 def test_a_miss_keeps_the_target():
-    # q_v is held through reset + set_target: the target must survive it.
+    # q_v is held by undoing the step: the target must survive it.
     sc = scenario("reach", 0.1)
     result, _ = run_fake(sc, "miss-target", slow_ticks={READ + 5: 1e-3})
     assert result.log["deadline_miss"][5]

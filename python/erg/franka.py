@@ -12,7 +12,9 @@ same ``gov.step`` and ``gov.torque``. What the arm adds:
   (``erg.sim.franka_command``; ``erg.sim.simulate(..., franka=True)`` models it);
 - a deadline: a command computed from a state older than ``budget`` when it is ready is
   not sent (the robot holds the previous one for that cycle), ``q_v`` is held and the
-  miss is counted (:func:`erg.sim.control_loop`). A state's age runs from its arrival,
+  miss is counted; the next tick does not step but sends PD+g on the held ``q_v``
+  (microseconds), so a slow step never leaves the robot on a stale command for more than
+  one cycle in a row (:func:`erg.sim.control_loop`). A state's age runs from its arrival,
   estimated from the robot's clock (``RobotState.time``) and the smallest delay seen,
   so a state that waited in the socket while the process was not running counts as old;
 - :meth:`FrankaArm.bring_to_rest`: ``q_v`` frozen, PD+g until the arm is still, then
@@ -315,7 +317,8 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
         An ``erg.sim.SimResult`` over the ticks run, its ``log`` the simulation's
         (``q``, ``dq`` measured) plus ``deadline_miss``, ``robot_time`` and
         ``control_command_success_rate`` (N,), ``tau_sent`` (N, nq, NaN on a miss);
-        its ``metrics`` the simulation's plus ``deadline_misses``,
+        its ``metrics`` the simulation's plus ``deadline_misses``, ``held_ticks`` (ticks
+        after a miss that sent PD+g on the held ``q_v`` without a step),
         ``control_command_success_rate`` (min, mean), ``stop`` (:class:`Stop` as a dict),
         ``load`` (the declared ``mass`` kg and ``com`` m, flange frame).
         A libfranka error raised before the motion started propagates.
@@ -366,6 +369,7 @@ def run(scenario: Scenario, robot, *, franka=None, progress: Callable[[int, int]
     rate = arrays["control_command_success_rate"]
     metrics.update(
         deadline_misses=int(arrays["deadline_miss"].sum()),
+        held_ticks=int(arrays["held"].sum()),
         control_command_success_rate={"min": float(rate.min()) if n else None,
                                       "mean": float(rate.mean()) if n else None},
         stop={"reason": stop.reason, "rest": stop.rest},

@@ -134,7 +134,8 @@ class TickLog:
         n_ticks: capacity, ticks.
         nq: number of joints.
         deadline: also keep ``deadline_miss`` (N,) bool, the ticks whose command was
-            not sent because the deadline had passed.
+            not sent because the deadline had passed, and ``held`` (N,) bool, the ticks
+            that only commanded PD+g on the held ``q_v`` (the tick after a miss).
     """
 
     def __init__(self, n_ticks: int, nq: int, deadline: bool = False):
@@ -150,6 +151,7 @@ class TickLog:
         }
         if deadline:
             self.columns["deadline_miss"] = np.zeros(n_ticks, dtype=bool)
+            self.columns["held"] = np.zeros(n_ticks, dtype=bool)
         self.class_names: list[str] = []
         self.delta_classes: list[list[float]] = []
 
@@ -249,7 +251,11 @@ def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, 
         progress: as in :func:`simulate`.
         deadline: called after ``gov.torque``; True means the state the command was
             computed from is too old to send it: the command is dropped, ``q_v`` is held
-            at its value before the step and ``deadline_miss`` is set for the tick.
+            at its value before the step (``gov.undo_step``) and ``deadline_miss`` is set
+            for the tick. The tick after a miss does not step: it sends PD+g on the held
+            ``q_v`` (``gov.torque`` alone, microseconds), so that the robot does not hold
+            a stale command for a second cycle, and sets ``held``; the info logged for it
+            is the last step's.
         feed: called as ``feed(scene)`` after the scripted motions, to apply positions
             of obstacles and people that other threads have posted (``erg.franka.SceneFeed``).
     """
@@ -275,7 +281,8 @@ def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, 
 
         q_m, dq_m = arm.measure()
         t0 = time.perf_counter()
-        q_v = gov.step(q_m, dq_m, DT)
+        hold = deadline is not None and k > 0 and col["deadline_miss"][k - 1]
+        q_v = gov.q_v if hold else gov.step(q_m, dq_m, DT)
         tau = gov.torque(q_m, dq_m)
         col["step_time"][k] = time.perf_counter() - t0
         info = gov.info
@@ -283,11 +290,14 @@ def control_loop(scenario: Scenario, gov: Governor, scene, ids: list[int], arm, 
         q, dq = arm.state
         if deadline is not None and deadline():
             # Too late to send: hold q_v (the target and any detour stay).
-            gov.undo_step()
-            q_v = gov.q_v
+            if not hold:
+                gov.undo_step()
+                q_v = gov.q_v
             col["deadline_miss"][k] = True
         else:
             arm.step(tau)
+            if hold:
+                col["held"][k] = True
 
         if not log.class_names:
             log.class_names = list(info["classes"])
