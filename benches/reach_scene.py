@@ -2,14 +2,16 @@
 pose, with the governor on the nominal plant, each for up to 10 s simulated.
 
 Targets (seeded): uniform in the joint ranges less ``navigation.zeta_q``; admissible with
-clearance: every robot–obstacle, robot–human and self pair beyond its class's influence
-margin ζ (``--margin zeta``, the default: no repulsion at the target, so the field can land
-exactly) or beyond δ + 1 cm (``--margin delta``); and connected: the planner finds a path
+clearance: every robot–obstacle, robot–human and self pair beyond δ + 1 cm (``--margin
+delta``, the default: what the governor reaches exactly, its target-relative margins
+included) or beyond its class's influence margin ζ (``--margin zeta``: no repulsion at the
+target at all; in the benchmark scene few configurations are, and drawing 50 by rejection
+takes a long time); and connected: the planner finds a path
 from the start with a 5 s budget. Reached: |q − q_r|∞ < 0.01 rad with joint speeds below
 0.05 rad/s, and still so 0.5 s later (or at 10 s). Violations: any erg signed distance
 below 0 or a joint beyond its range on the plant's true state, any tick.
 
-    python benches/reach_scene.py [--targets 50] [--seed 0] [--duration 10] [--margin zeta|delta]
+    python benches/reach_scene.py [--targets 50] [--seed 0] [--duration 10] [--margin delta|zeta]
                                   [--planner on|off] [--shard I/N]
 
 ``--shard I/N`` runs only the targets whose index is I modulo N (the same targets are
@@ -94,7 +96,7 @@ def main() -> None:
     parser.add_argument("--targets", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--duration", type=float, default=10.0)
-    parser.add_argument("--margin", choices=("zeta", "delta"), default="zeta")
+    parser.add_argument("--margin", choices=("delta", "zeta"), default="delta")
     parser.add_argument("--planner", choices=("on", "off"), default="on")
     parser.add_argument("--shard", default="0/1")
     args = parser.parse_args()
