@@ -18,9 +18,9 @@ import time
 import numpy as np
 
 import erg
-from erg import benchmark, scenes
+from erg import benchmark
 
-from _timing import machine, stats_us, time_call
+from _timing import benchmark_governor, machine, stats_us, time_call
 
 WARMUP = 200
 
@@ -31,16 +31,8 @@ def main() -> None:
     parser.add_argument("--mode", choices=("exact", "fast"), default=erg.Config().prediction.mode)
     args = parser.parse_args()
 
-    robot = erg.panda()
-    scene, _ = scenes.benchmark_scene()
-    # The target is set again every tick (to time one step over and over): with planning
-    # on, each set_target would start a plan; a real loop sets a target once.
-    config = erg.Config(prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT, "mode": args.mode},
-                        planner={"enabled": False})
-    gov = erg.Governor(robot, scene, config)
-    q, dq, q_v = benchmark.benchmark_state(robot.q_min, robot.q_max)
-    gov.reset(q_v)
-    gov.set_target(np.clip(q_v + benchmark.QV_OFFSET, robot.q_min, robot.q_max))
+    gov, scene, (q, dq, q_v) = benchmark_governor(args.mode)
+    robot = gov.robot
 
     target = gov.q_r
     step_times, tick_times, dsm_times = [], [], []

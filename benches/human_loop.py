@@ -18,9 +18,9 @@ import time
 import numpy as np
 
 import erg
-from erg import benchmark, scenes
+from erg import benchmark
 
-from _timing import machine, stats_us
+from _timing import benchmark_governor, machine, stats_us
 
 WARMUP = 200
 
@@ -41,20 +41,8 @@ def main() -> None:
     parser.add_argument("--approach-speed", type=float, default=1.6)
     args = parser.parse_args()
 
-    robot = erg.panda()
-    scene, _ = scenes.benchmark_scene()
+    gov, scene, (q, dq, q_v) = benchmark_governor(args.mode, humans={"approach_speed": args.approach_speed})
     person = scene.human_ids[0]
-    # The target is set again every tick (to time one step over and over): with planning
-    # on, each set_target would start a plan; a real loop sets a target once.
-    config = erg.Config(
-        prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT, "mode": args.mode},
-        humans={"approach_speed": args.approach_speed},
-        planner={"enabled": False},
-    )
-    gov = erg.Governor(robot, scene, config)
-    q, dq, q_v = benchmark.benchmark_state(robot.q_min, robot.q_max)
-    gov.reset(q_v)
-    gov.set_target(np.clip(q_v + benchmark.QV_OFFSET, robot.q_min, robot.q_max))
     target = gov.q_r
     trajectory = poses(erg.Human.from_benchmark(), args.repeats + WARMUP)
 

@@ -66,7 +66,7 @@ def run(robot, scene, config, q_r, duration: float) -> dict:
     plant.reset(q0)
     gov.reset(q0)
     gov.set_target(q_r)
-    since, worst_d, worst_range, plans = None, np.inf, np.inf, 0
+    since, worst_d, worst_range = None, np.inf, np.inf
     steps = int(round(duration / DT))
     for k in range(steps):
         q, dq = plant.measure()

@@ -28,9 +28,8 @@ import time
 import numpy as np
 
 import erg
-from erg import benchmark, scenes
 
-from _timing import machine
+from _timing import benchmark_governor, machine
 
 # Sleep until this long before a deadline, then spin: Linux wakes a sleeper up to ~0.1 ms
 # late, which at 1 kHz is a tenth of the period.
@@ -91,15 +90,8 @@ def main() -> None:
     parser.add_argument("--mode", choices=("exact", "fast"), default=erg.Config().prediction.mode)
     args = parser.parse_args()
 
-    robot = erg.panda()
-    scene, _ = scenes.benchmark_scene()
-    # The target is set again every tick (to time one step over and over): with planning
-    # on, each set_target would start a plan; a real loop sets a target once.
-    config = erg.Config(prediction={"horizon": benchmark.HORIZON, "dt": benchmark.DT, "mode": args.mode},
-                        planner={"enabled": False})
-    gov = erg.Governor(robot, scene, config)
-    state = tuple(np.array(x) for x in benchmark.benchmark_state(robot.q_min, robot.q_max))
-    target = np.clip(state[2] + benchmark.QV_OFFSET, robot.q_min, robot.q_max)
+    gov, _, state = benchmark_governor(args.mode)
+    target = gov.q_r
     run(gov, state, target, 0.5, args.rate)  # warm-up
 
     print(machine())
