@@ -2,7 +2,32 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any, Callable, TypeVar
+
 import numpy as np
+
+try:  # Python >= 3.11
+    import tomllib as _toml
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10 fallback
+    import tomli as _toml  # type: ignore[no-redef]
+
+T = TypeVar("T")
+
+
+def parse_toml_file(path: Path, parse: Callable[[dict[str, Any]], T]) -> T:
+    """``parse(data)`` of the TOML file ``path``: every failure a ValueError that starts
+    with the path — unreadable, invalid TOML, or what ``parse`` raised."""
+    try:
+        data = _toml.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read: {exc}") from None
+    except _toml.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: invalid TOML: {exc}") from None
+    try:
+        return parse(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
 
 
 def joint_vector(x, n: int, name: str) -> np.ndarray:

@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .._checks import parse_toml_file
 from ..config import unknown_keys_message
 
 try:  # Python >= 3.11
@@ -70,17 +71,7 @@ def load_spec(path: str | Path | None = None) -> dict[str, Any]:
     """
     if path is None:
         return default_spec()
-    path = Path(path)
-    try:
-        data = _toml.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read: {exc}") from None
-    except _toml.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: invalid TOML: {exc}") from None
-    try:
-        return parse_spec(data)
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+    return parse_toml_file(Path(path), parse_spec)
 
 
 def parse_spec(data: Mapping[str, Any], base: Mapping[str, Any] | None = None) -> dict[str, Any]:

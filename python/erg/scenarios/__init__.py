@@ -87,6 +87,7 @@ from typing import Any
 import numpy as np
 
 from .. import benchmark
+from .._checks import parse_toml_file
 from .._core import Scene
 from ..config import Config
 from ..robots import panda
@@ -325,13 +326,4 @@ def load(name_or_path: str | os.PathLike) -> Scenario:
                 f"no scenario file {text!r} and no built-in scenario of that name; "
                 f"built-in: {', '.join(builtin())}"
             )
-    try:
-        data = _toml.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read: {exc}") from None
-    except _toml.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: invalid TOML: {exc}") from None
-    try:
-        return parse(data, path)
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+    return parse_toml_file(path, lambda data: parse(data, path))
