@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 import time
 from pathlib import Path
@@ -200,12 +199,14 @@ def _run(args: argparse.Namespace) -> int:
         scenario = load(args.scenario)
         if args.duration is not None:
             scenario = scenario.with_duration(args.duration)
-        if not (math.isfinite(args.load) and args.load >= 0.0):
-            raise ValueError(f"--load must be a mass >= 0 kg, got {args.load}")
-        if not all(math.isfinite(c) for c in args.load_com):
-            raise ValueError(f"--load-com must be three finite numbers (m), got {args.load_com}")
+        from .franka import checked_load
+
         # A point mass: libfranka takes the inertia about the centre of mass.
-        payload = (args.load, np.array(args.load_com), np.zeros((3, 3))) if args.load > 0.0 else None
+        try:
+            payload = checked_load((args.load, args.load_com, np.zeros((3, 3))))
+        except ValueError as exc:
+            raise ValueError(f"--load KG --load-com X Y Z: {exc}") from None
+        payload = payload if payload[0] > 0.0 else None
         if args.fake:
             args.robot_ip = args.robot_ip or "fake"
             from . import fake_franka as franka

@@ -41,7 +41,7 @@ from .metrics import REST_SPEED, run_metrics
 from .scenarios import Scenario
 from .sim import DT, MAX_TORQUE_RATE, SimResult, TickLog, control_loop, franka_command
 
-__all__ = ["DEFAULT_BUDGET", "MAX_TORQUE_RATE", "FrankaArm", "SceneFeed", "import_pylibfranka", "run"]
+__all__ = ["DEFAULT_BUDGET", "MAX_TORQUE_RATE", "FrankaArm", "SceneFeed", "checked_load", "import_pylibfranka", "run"]
 
 #: The time from receiving a state to sending its command beyond which the command is
 #: dropped, s: half the 1 ms cycle, the other half for the network and libfranka.
@@ -144,11 +144,7 @@ class FrankaArm:
         self.budget = float(budget)
         self.clock = clock
         self.tau_max = np.asarray(model.tau_max, dtype=np.float64)
-        mass, com, inertia = load if load is not None else (0.0, np.zeros(3), np.zeros((3, 3)))
-        com, inertia = np.asarray(com, dtype=np.float64), np.asarray(inertia, dtype=np.float64)
-        if not (np.isfinite(mass) and mass >= 0.0) or com.shape != (3,) or inertia.shape != (3, 3):
-            raise ValueError("load must be (mass >= 0 kg, centre of mass (3,), inertia (3, 3))")
-        self.load = (float(mass), com, inertia)
+        self.load = checked_load(load)
         self.errors = franka_errors(self.franka)
         self.misses = 0
         self.telemetry: dict[str, list] = {"robot_time": [], "success_rate": [], "tau_sent": []}
@@ -273,6 +269,19 @@ class Stop:
 
     reason: str | None
     rest: dict[str, Any]
+
+
+def checked_load(load) -> tuple[float, np.ndarray, np.ndarray]:
+    """``load`` (mass kg, centre of mass (3,) m in the flange frame, inertia (3, 3) kg·m²;
+    None: no load) as ``(float, float64 array, float64 array)``, or ValueError.
+    """
+    mass, com, inertia = load if load is not None else (0.0, np.zeros(3), np.zeros((3, 3)))
+    com, inertia = np.asarray(com, dtype=np.float64), np.asarray(inertia, dtype=np.float64)
+    if (not (np.isfinite(mass) and mass >= 0.0) or com.shape != (3,) or inertia.shape != (3, 3)
+            or not (np.isfinite(com).all() and np.isfinite(inertia).all())):
+        raise ValueError("load must be (mass >= 0 kg, centre of mass (3,), inertia (3, 3)), all finite, "
+                         f"got mass {mass}, centre of mass {com.tolist()}, inertia {inertia.tolist()}")
+    return float(mass), com, inertia
 
 
 def _ee_payload(model, mass: float, com: np.ndarray, inertia: np.ndarray):
