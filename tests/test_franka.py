@@ -224,9 +224,7 @@ def test_the_real_loop_reproduces_the_simulation(name):
     # limit) ask for more.
     sc = scenario(name, 0.5, plant={})
     if name == "pose":
-        config = sc.config.to_dict()
-        config["governor"]["deceleration"] = 50.0
-        sc = dataclasses.replace(sc, config=erg.Config.from_dict(config))
+        sc = dataclasses.replace(sc, config=sc.config.updated({"governor": {"deceleration": 50.0}}))
     expected = simulate(sc, franka=True).log
     result, sim = run_fake(sc, f"same-{name}")
     got = result.log
