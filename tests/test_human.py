@@ -362,7 +362,9 @@ def test_the_navigation_field_repels_people_with_the_humans_margins(robot):
     person = scene.add_human(Human(Human.from_benchmark().keypoints + (-0.2, 0.0, -0.4)))
     near = min(min(_pair_distances(robot, Q, scene, i).values()) for i in scene.human_shapes(person))
     assert 0.1 < near < 0.8
-    as_people = NavigationField(robot, scene, erg.Config(humans={"zeta": 0.8}, obstacles={"zeta": 0.1}))
-    as_obstacles = NavigationField(robot, scene, erg.Config(humans={"zeta": 0.06}, obstacles={"zeta": 0.8}))
+    # The class margins themselves (not the target's clearance, which would be used at q_r).
+    fixed = {"target_relative": False}
+    as_people = NavigationField(robot, scene, erg.Config(humans={"zeta": 0.8}, obstacles={"zeta": 0.1}, navigation=fixed))
+    as_obstacles = NavigationField(robot, scene, erg.Config(humans={"zeta": 0.06}, obstacles={"zeta": 0.8}, navigation=fixed))
     assert as_people.evaluate(Q, Q).active_pairs > 0
     assert as_obstacles.evaluate(Q, Q).active_pairs == 0

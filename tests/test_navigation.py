@@ -77,7 +77,7 @@ def _pair_margin(j, kind, other, q_v, q_r, scene, groups, cfg):
     group = "self_collision" if kind == SELF else groups[other]
     table = getattr(cfg, group)
     d_r = ROBOT.distances(q_r, scene)["distance"][j]
-    if not cfg.navigation.target_relative or group == "humans" or d_r < table.delta:
+    if not cfg.navigation.target_relative or d_r < table.delta:
         return table.zeta
     zeta = min(table.zeta, max(d_r, table.delta + 1e-3))
     if zeta < table.zeta:
@@ -154,42 +154,62 @@ def test_field_matches_its_definition():
 
 
 def test_humans_use_their_own_margins():
-    """Pairs of the humans class take [humans] ζ, δ, never reduced to the target's clearance;
-    the obstacle and self pairs' margins are the target's clearance (a stand-in robot whose
-    pairs are at the same distances at q_v and q_r, to pin the numbers; every pair is asked
-    for, in the core's fixed order)."""
+    """Pairs of the humans class take [humans] ζ, δ: like the obstacle and self pairs, their
+    margins are the target's clearance (nothing repels at the target), and with
+    ``target_relative`` off each class's own (a stand-in robot whose pairs are at the same
+    distances at q_v and q_r, to pin the numbers; every pair is asked for, in the core's
+    fixed order). A pair the target violates keeps the class margin and is the held part."""
 
     class Robot:
         nq, q_min, q_max = 2, np.array([-3.0, -3.0]), np.array([3.0, 3.0])
+        distance = np.array([0.1, 0.1, 0.03])
 
         def near_pairs(self, q, scene, zeta):
             np.testing.assert_array_equal(zeta, np.inf)
-            return np.array([0, 1, 2]), np.array([0.1, 0.1, 0.03]), np.eye(3, 2), 0.03
+            return np.array([0, 1, 2]), self.distance, np.eye(3, 2), float(self.distance.min())
 
     ob, hu = CFG.obstacles, CFG.humans
-    value = NavigationField(Robot(), None, CFG).evaluate(np.zeros(2), np.zeros(2))
-    np.testing.assert_allclose(value.repulsion, [0.0, (hu.zeta - 0.1) / (hu.zeta - hu.delta)])
-    np.testing.assert_array_equal(value.held, value.repulsion)  # only the person's is held
-    assert value.active_pairs == 1 and value.min_distance == 0.03
+    robot = Robot()
+    field = NavigationField(robot, None, CFG)
+    value = field.evaluate(np.zeros(2), np.zeros(2))
+    assert not value.repulsion.any() and not value.held.any() and value.active_pairs == 0
+    assert field.target_admissible and value.min_distance == 0.03
+    # Just off the target (beyond η, where the margins grow back) each pair repels with its
+    # own class's δ: ζ_j = d(q_r) + β‖∇d‖(‖e‖ − η).
+    e = 0.01
+    zeta_j = 0.1 + CFG.navigation.margin_growth * (e - CFG.navigation.eta)
+    value = field.evaluate(np.array([0.0, e]), np.zeros(2))
+    expected = [(zeta_j - 0.1) / (zeta_j - c.delta) for c in (ob, hu)]
+    np.testing.assert_allclose(value.repulsion, expected, rtol=1e-12)
+    assert not value.held.any()
+    # A person within δ_h of the target: the target is not admissible and their pair is held.
+    robot.distance = np.array([0.1, hu.delta / 2, 0.03])
+    field = NavigationField(robot, None, CFG)
+    value = field.evaluate(np.zeros(2), np.zeros(2))
+    assert not field.target_admissible
+    np.testing.assert_allclose(value.held, [0.0, (hu.zeta - hu.delta / 2) / (hu.zeta - hu.delta)])
+    np.testing.assert_array_equal(value.held, value.repulsion)
+    robot.distance = np.array([0.1, 0.1, 0.03])
     fixed = CFG.updated({"navigation": {"target_relative": False}})
-    value = NavigationField(Robot(), None, fixed).evaluate(np.zeros(2), np.zeros(2))
+    value = NavigationField(robot, None, fixed).evaluate(np.zeros(2), np.zeros(2))
     expected = [(ob.zeta - 0.1) / (ob.zeta - ob.delta), (hu.zeta - 0.1) / (hu.zeta - hu.delta)]
     np.testing.assert_allclose(value.repulsion, expected)  # the self pair has no gradient
+    np.testing.assert_array_equal(value.held, value.repulsion)
     assert value.active_pairs == 3
 
 
 def test_target_relative_margins_vanish_at_admissible_targets():
     """At random admissible targets in the benchmark scene (inside influence margins
-    included) the field at q_r is only the people's repulsion; just off the target it
+    included, the person's among them) the field at q_r is zero; just off the target it
     points back to it; at an inadmissible target the violated pairs keep repelling."""
     scene, _ = scenes.benchmark_scene()
     field = NavigationField(ROBOT, scene, CFG)
     rng = np.random.default_rng(3)
-    inside = 0
+    inside = by_person = 0
     for q_r in random_configs(400, 11):
         cls, d, _, _ = ROBOT.near_pairs(q_r, scene, np.full(3, np.inf))
         delta = np.array([CFG.obstacles.delta, CFG.humans.delta, CFG.self_collision.delta])[cls]
-        if not (d >= delta).all() or (d[cls == 1] < CFG.humans.zeta).any():
+        if not (d >= delta).all():
             continue
         field.set_target(q_r)
         assert field.target_admissible == bool(np.all(np.minimum(q_r - ROBOT.q_min, ROBOT.q_max - q_r) >= CFG.navigation.delta_q))
@@ -197,13 +217,14 @@ def test_target_relative_margins_vanish_at_admissible_targets():
             continue
         zeta = np.array([CFG.obstacles.zeta, CFG.humans.zeta, CFG.self_collision.zeta])[cls]
         inside += bool((d < zeta).any())
+        by_person += bool((d[cls == 1] < zeta[cls == 1]).any())
         value = field.evaluate(q_r, q_r)
         assert not value.rho.any() and value.active_pairs == 0
         e = rng.normal(0.0, 1e-4, 7)
         assert field.evaluate(q_r - e, q_r).rho @ e > 0.0  # towards the target
-        if inside >= 20:
+        if inside >= 20 and by_person >= 3:
             break
-    assert inside >= 20
+    assert inside >= 20 and by_person >= 3
     q_bad = Q_START.copy()
     q_bad[3] = ROBOT.q_max[3] + 0.1
     field.set_target(q_bad)

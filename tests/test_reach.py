@@ -133,7 +133,7 @@ HAND = ("panda_hand", "panda_leftfinger", "panda_rightfinger")
 
 def test_pose_targets_near_walls_and_posts_land_within_a_millimetre():
     """Poses with the hand 2–6 cm from a wall or a post of the benchmark scene (inside their
-    influence margin, beyond the person's), set by ``set_target_pose`` from a start up to 0.2 rad away: where the
+    influence margin, the person's included), set by ``set_target_pose`` from a start up to 0.2 rad away: where the
     IK solution is admissible (all but at most one of the poses tried), q_v lands on it
     exactly and the plant's hand ends within 1 mm and 0.01 rad of the pose."""
     scene, _ = scenes.benchmark_scene()
@@ -147,8 +147,6 @@ def test_pose_targets_near_walls_and_posts_land_within_a_millimetre():
         pairs = ROBOT.distances(q, scene)
         hand = np.isin(pairs["link"], HAND) & np.isin(pairs["other"], walls_posts) & (pairs["kind"] == 0)
         if pairs["distance"].min() < 0.02 or ROBOT.min_self_distance(q) < 0.02 or not (pairs["distance"][hand] < 0.06).any():
-            continue
-        if min_human_distance(ROBOT, q, scene) < CFG.humans.zeta:  # people keep their full margin
             continue
         start = q + rng.uniform(-0.2, 0.2, 7)
         if ROBOT.min_distance(start, scene) < 0.02 or ROBOT.min_self_distance(start) < 0.02 \
@@ -242,3 +240,45 @@ def test_stalled_when_q_v_is_stuck_short_of_an_admissible_target():
     for _ in range(600):
         gov.step(Q_START, np.zeros(7), 1e-3)
     assert not gov.info["target_admissible"] and not gov.info["stalled"]
+
+
+def test_a_target_beside_a_person_is_reached_exactly():
+    """A person stands 12–20 cm from the hand's target (inside [humans] ζ = 0.3 m, beyond
+    δ = 5 cm): the target is admissible and q_v lands on it bit for bit, the plant coming
+    to rest there, with every hard limit kept. A person within δ of the target makes it
+    inadmissible: q_v settles at least δ from them."""
+    q_r = Q_START.copy()
+    q_r[0] += 0.4
+    ee = ROBOT.frame_placement(q_r)[:3, 3]
+    radial = np.array([ee[0], ee[1], 0.0]) / np.hypot(ee[0], ee[1])
+    base = erg.Human.from_benchmark().keypoints
+    base = base - base.mean(axis=0)
+
+    def scene_at(gap):
+        # The person's centre on the line out from the hand; moved until the hand's
+        # clearance at q_r is `gap` (the distance is affine in the shift along the normal).
+        shift = 0.6
+        for _ in range(6):
+            scene = erg.Scene()
+            scene.add_human(erg.Human(base + ee + radial * shift))
+            d = min_human_distance(ROBOT, q_r, scene)
+            shift -= d - gap
+        assert abs(d - gap) < 1e-6, d
+        return scene
+
+    for gap in (0.12, 0.2):
+        scene = scene_at(gap)
+        gov = erg.Governor(ROBOT, scene, CFG)
+        run = run_to_target(gov, Plant.panda(), Q_START, q_r, duration=4.0, hold=0.3)
+        assert gov.field.target_admissible and gov.info["at_target"], (gap, np.abs(gov.q_v - q_r).max())
+        np.testing.assert_array_equal(gov.q_v, q_r)
+        assert run.time is not None and run.final_error < 1e-2
+        assert_no_violation(run)
+    scene = scene_at(0.6 * CFG.humans.delta)
+    gov = erg.Governor(ROBOT, scene, CFG)
+    start = Q_START - np.array([0.4, 0, 0, 0, 0, 0, 0])  # the start pose itself is within δ here
+    assert min_human_distance(ROBOT, start, scene) > 2 * CFG.humans.delta
+    run = run_to_target(gov, Plant.panda(), start, q_r, duration=3.0, hold=0.3)
+    assert not gov.field.target_admissible and not gov.info["at_target"]
+    assert min_human_distance(ROBOT, gov.q_v, scene) >= CFG.humans.delta - 1e-3
+    assert_no_violation(run)

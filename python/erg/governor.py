@@ -340,7 +340,7 @@ class Governor:
         ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
         capped so that ``q_v`` never passes ``q_r`` and, on the way in, so that it brakes at
         ``config.governor.deceleration``; within one step of an admissible target that no
-        person's margin holds back, ``q_v`` lands on it exactly. The whole step is shrunk
+        held margin repels from (``navigation.target_relative`` off), ``q_v`` lands on it exactly. The whole step is shrunk
         where it would spend more than the DSM's torque margin (``info["step_scale"]``).
         A ``dt`` above ``config.governor.dt_max`` (a late tick) is clamped to it: the
         reference was held while the loop was late, and one long step would jump it
@@ -400,9 +400,9 @@ class Governor:
         s = dt_used * speed * nf.scale
         land = s >= distance and self.field.target_admissible and not nf.held.any()
         if land:
-            # Land: q_v is within one step of an admissible target and no person repels it.
-            # Every other repulsion vanishes at q_r (target-relative margins), so q_r is the
-            # field's equilibrium: finite-time, exact arrival.
+            # Land: q_v is within one step of an admissible target and no held margin repels
+            # it. Every relative margin's repulsion vanishes at q_r, so q_r is the field's
+            # equilibrium: finite-time, exact arrival.
             step = e
         else:
             # The attraction moves q_v by w·e; capped at e, so that q_v never passes q_r.

@@ -29,7 +29,9 @@ again whenever ``q_r`` or the scene's obstacle ids change):
   side), the class margin ζ_q on a side the target itself violates (closer than δ_q);
 - pairs: ``ζ_j = min(ζ_c, max(d_j(q_r), δ_c + ε) + β ‖∇d_j(q_v)‖ max(‖q_r − q_v‖ − η, 0))``,
   with ``β = navigation.margin_growth``; the class margin ζ_c for pairs the target violates
-  (``d_j(q_r) < δ_c``) and for people, whose margin is never reduced.
+  (``d_j(q_r) < δ_c``).  People's pairs are no exception: a person who stands by the target
+  when it is set lets the arm reach it; one who comes closer afterwards is repelled from
+  (the frozen margin is then above the pair's distance at ``q_r``).
 
 So at the target every repulsion vanishes (``d_j(q_r) ≥ ζ_j``) and ``q_r`` is an equilibrium,
 while the barrier stays at δ (the amplitude is 1 at ``d_j = δ_c`` whatever ζ_j).  The growth
@@ -96,7 +98,6 @@ _TANGENT_FLOOR = 0.1
 # The pair classes, in the order of their codes in ``robot.near_pairs`` (0, 1, 2): the
 # core's definition.
 CLASS_NAMES = PAIR_CLASSES
-_HUMANS = PAIR_CLASSES.index("humans")
 # Unbounded influence margins: ``near_pairs`` then returns every pair, in its fixed order.
 _UNBOUNDED = np.full(3, np.inf)
 # Smallest width of a target-relative barrier (m for pairs, rad for joint sides): a target
@@ -235,8 +236,8 @@ class FieldValue:
         circulation: ρ_circ.
         scale: σ, the speed factor (see :func:`speed_scale`).
         held: the part of ``repulsion`` whose margins are not relative to the target (the
-            people's; every pair's without ``navigation.target_relative``): what is left
-            of the field at the target itself.
+            pairs the target violates; every pair's without ``navigation.target_relative``):
+            what is left of the field at the target itself.
         active_pairs: number of pairs within their influence margin.
         min_distance: smallest signed distance over all pairs at q_v, m (inf if none).
     """
@@ -267,7 +268,7 @@ class NavigationField:
 
     Attributes:
         target_admissible: whether the target (as of :meth:`set_target`) is at least δ from
-            every joint limit and every obstacle and self pair (people aside: they move).
+            every joint limit and every obstacle, person and self pair.
     """
 
     def __init__(self, robot: Any, scene: Any = None, config: Config | None = None):
@@ -312,7 +313,7 @@ class NavigationField:
         cls, distance, _, _ = self.robot.near_pairs(q_r, self.scene, _UNBOUNDED)
         zeta_c, delta_c = self._zeta[cls], self._delta[cls]
         clear = distance >= delta_c
-        relative = clear & (cls != _HUMANS) & self.relative
+        relative = clear & self.relative
         # max(d, δ + ε) then min(ζ_c, ·): a pair the target touches still has a barrier of
         # width ε; one beyond ζ_c is the class's.
         self._pair_zeta = np.where(relative, np.minimum(zeta_c, np.maximum(distance, delta_c + _EPSILON)), zeta_c)
@@ -328,7 +329,7 @@ class NavigationField:
         if self._core is not None:  # first: margins it refuses are not recorded as taken
             self._core.set_margins(target, layout, self._pair_zeta, zeta_c, delta_c,
                                    self._pair_grows, self._pair_held, self._zeta_low, self._zeta_high)
-        self.target_admissible = bool(clear[cls != _HUMANS].all() and (low >= dq).all() and (high >= dq).all())
+        self.target_admissible = bool(clear.all() and (low >= dq).all() and (high >= dq).all())
         self._target, self._layout = target, layout
 
     # -- the field -----------------------------------------------------------------------
