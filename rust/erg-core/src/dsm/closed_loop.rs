@@ -41,7 +41,7 @@ const INCREMENTAL_ANGLE_MAX: f64 = 0.1;
 /// step's increment (a 13th-order series), which is exact to rounding and far cheaper
 /// than a `sin_cos` per joint per step.
 #[derive(Debug, Clone)]
-pub(crate) struct ClosedLoop<const L: usize> {
+pub(crate) struct ClosedLoop<const L: usize, const N: usize = 0> {
     n: usize,
     /// Parent lane of each body, `usize::MAX` for the base.
     parent: [usize; L],
@@ -207,15 +207,22 @@ fn sin_cos_small(d: f64) -> (f64, f64) {
     (s, c)
 }
 
-impl<const L: usize> ClosedLoop<L> {
+impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     /// The closed loop of `model` under the gains `kp`, `kd` (dimension `nq` each).
     ///
+    /// `N = 0`: any tree of at most `L` joints. `N > 0`: a serial chain of exactly `N`
+    /// joints (joint `i`'s parent is joint `i − 1`), whose loop bounds and parents are
+    /// then constants: the tree recursions and the `L D Lᵀ` unroll.
+    ///
     /// # Returns
-    /// An error if the model has more than `L` joints.
+    /// An error if the model has more than `L` joints, or is not the chain `N` asks for.
     pub(crate) fn new(model: &Model, kp: &[f64], kd: &[f64]) -> Result<Self> {
         let n = model.nq();
         if n > L {
             return Err(ErgError::Invalid(format!("{n} joints do not fit a {L}-lane closed loop")));
+        }
+        if N > 0 && !is_chain(model, N) {
+            return Err(ErgError::Invalid(format!("the model is not a serial chain of {N} joints")));
         }
         let z = [[0.0; L]; 3];
         let mut s = ClosedLoop {
@@ -312,9 +319,19 @@ impl<const L: usize> ClosedLoop<L> {
         Ok(s)
     }
 
+    /// The number of joints: a constant for a chain.
+    #[inline(always)]
+    fn len(&self) -> usize {
+        if N > 0 {
+            N
+        } else {
+            self.n
+        }
+    }
+
     /// Sine and cosine of every revolute angle from `q` itself.
     fn exact_angles(&mut self) {
-        for l in 0..self.n {
+        for l in 0..self.len() {
             (self.sin[l], self.cos[l]) = (self.revolute[l] * self.q[l]).sin_cos();
         }
     }
@@ -335,11 +352,11 @@ impl<const L: usize> ClosedLoop<L> {
                 loc_pos[k][l] = self.trans[k][l] + d * self.slide[k][l];
             }
         }
-        for i in 0..self.n {
+        for i in 0..self.len() {
             let (lr, lp) = (get(&loc_rot, i), get(&loc_pos, i));
-            let (r, p) = match self.parent[i] {
-                usize::MAX => (lr, lp),
-                pa => {
+            let (r, p) = match self.parent_of(i) {
+                None => (lr, lp),
+                Some(pa) => {
                     let (pr, pp) = (get(&self.rot, pa), get3(&self.pos, pa));
                     (mul3(&pr, &lr), add(rot_mul(&pr, lp), pp))
                 }
@@ -399,9 +416,8 @@ impl<const L: usize> ClosedLoop<L> {
             }
             self.c_m[l] = m;
         }
-        for i in (0..self.n).rev() {
-            let pa = self.parent[i];
-            if pa != usize::MAX {
+        for i in (0..self.len()).rev() {
+            if let Some(pa) = self.parent_of(i) {
                 self.c_m[pa] += self.c_m[i];
                 for k in 0..3 {
                     self.c_h[k][pa] += self.c_h[k][i];
@@ -440,7 +456,7 @@ impl<const L: usize> ClosedLoop<L> {
     /// `ddq ← K_P (q_v − q) − K_D q̇ − C q̇`.
     #[inline(always)]
     fn newton_euler(&mut self) {
-        for i in 0..self.n {
+        for i in 0..self.len() {
             let dq = self.dq[i];
             let (mut vl, mut va) = (scale(get3(&self.s_lin, i), dq), scale(get3(&self.s_ang, i), dq));
             if let Some(pa) = self.parent_of(i) {
@@ -458,7 +474,7 @@ impl<const L: usize> ClosedLoop<L> {
             set3(&mut self.a_lin, l, add(cross(va, ml), cross(vl, ma)));
             set3(&mut self.a_ang, l, cross(va, ma));
         }
-        for i in 0..self.n {
+        for i in 0..self.len() {
             if let Some(pa) = self.parent_of(i) {
                 for k in 0..3 {
                     self.a_lin[k][i] += self.a_lin[k][pa];
@@ -479,7 +495,7 @@ impl<const L: usize> ClosedLoop<L> {
             set3(&mut self.f_lin, l, f);
             set3(&mut self.f_ang, l, add(n_c, cross(c, f)));
         }
-        for i in (0..self.n).rev() {
+        for i in (0..self.len()).rev() {
             if let Some(pa) = self.parent_of(i) {
                 for k in 0..3 {
                     self.f_lin[k][pa] += self.f_lin[k][i];
@@ -495,7 +511,11 @@ impl<const L: usize> ClosedLoop<L> {
 
     #[inline(always)]
     fn parent_of(&self, i: usize) -> Option<usize> {
-        (self.parent[i] != usize::MAX).then_some(self.parent[i])
+        if N > 0 {
+            i.checked_sub(1)
+        } else {
+            (self.parent[i] != usize::MAX).then_some(self.parent[i])
+        }
     }
 
     /// The lower triangle of the mass matrix from the composite inertias, `M_ij`
@@ -512,7 +532,7 @@ impl<const L: usize> ClosedLoop<L> {
         }
         // M_ij = S_j · (I_i^c S_i) for every i that body j supports (i itself included):
         // row j over all lanes at once, masked to j's subtree.
-        for j in 0..self.n {
+        for j in 0..self.len() {
             let (sl, sa) = (get3(&self.s_lin, j), get3(&self.s_ang, j));
             let (row, mask) = (&mut self.mass_matrix[j], &self.subtree[j]);
             for i in 0..L {
@@ -532,7 +552,7 @@ impl<const L: usize> ClosedLoop<L> {
     /// just computed, and each pivot's reciprocal needed only for its own column.
     #[inline(always)]
     fn factorize(&mut self) -> bool {
-        let n = self.n;
+        let n = self.len();
         let (m, u, x) = (&self.mass_matrix, &mut self.unit, &mut self.ddq);
         // Row i of `f`: L_ij D_j for j < i; `u[i][j] = L_ij`.
         let mut f = [0.0; L];
@@ -565,7 +585,7 @@ impl<const L: usize> ClosedLoop<L> {
     /// `ddq ← L⁻ᵀ ddq`, completing `q̈ = M⁻¹ (K_P (q_v − q) − K_D q̇ − C q̇)`.
     #[inline(always)]
     fn back_substitute(&mut self) {
-        let (n, u, x) = (self.n, &self.unit, &mut self.ddq);
+        let (n, u, x) = (self.len(), &self.unit, &mut self.ddq);
         for i in (0..n).rev() {
             let mut s = x[i];
             for k in i + 1..n {
@@ -613,6 +633,11 @@ impl Clone for Box<dyn Prediction> {
     }
 }
 
+/// Whether `model` is a serial chain of `n` joints: joint `i`'s parent is joint `i − 1`.
+fn is_chain(model: &Model, n: usize) -> bool {
+    model.nq() == n && model.joints.iter().enumerate().all(|(i, j)| j.parent == i.checked_sub(1))
+}
+
 /// The closed loop of `model` under the gains `kp`, `kd` (dimension `nq` each), with the
 /// fewest lanes that hold its joints.
 ///
@@ -620,6 +645,7 @@ impl Clone for Box<dyn Prediction> {
 /// An error beyond 32 joints.
 pub(crate) fn prediction(model: &Model, kp: &[f64], kd: &[f64]) -> Result<Box<dyn Prediction>> {
     Ok(match model.nq() {
+        7 if is_chain(model, 7) => Box::new(ClosedLoop::<8, 7>::new(model, kp, kd)?),
         0..=8 => Box::new(ClosedLoop::<8>::new(model, kp, kd)?),
         9..=16 => Box::new(ClosedLoop::<16>::new(model, kp, kd)?),
         17..=32 => Box::new(ClosedLoop::<32>::new(model, kp, kd)?),
@@ -627,7 +653,7 @@ pub(crate) fn prediction(model: &Model, kp: &[f64], kd: &[f64]) -> Result<Box<dy
     })
 }
 
-impl<const L: usize> Prediction for ClosedLoop<L> {
+impl<const L: usize, const N: usize> Prediction for ClosedLoop<L, N> {
     fn reset(&mut self, q: &[f64], dq: &[f64], q_v: &[f64]) {
         self.q[..self.n].copy_from_slice(q);
         self.dq[..self.n].copy_from_slice(dq);
@@ -693,7 +719,7 @@ impl<const L: usize> Prediction for ClosedLoop<L> {
     }
 }
 
-impl<const L: usize> ClosedLoop<L> {
+impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     /// [`Prediction::sample`] compiled for AVX2: twice the lanes per instruction.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
@@ -762,6 +788,30 @@ mod tests {
       <joint name="j2" type="prismatic"><parent link="a"/><child link="b"/><origin xyz="0 0 0.4" rpy="0 0.3 0"/><axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" effort="100" velocity="1"/></joint>
       <joint name="j3" type="revolute"><parent link="b"/><child link="c"/><origin xyz="0.2 0 0.1" rpy="0 0 0.5"/><axis xyz="0.6 0 0.8"/><limit lower="-3" upper="3" effort="50" velocity="3"/></joint>
     </robot>"#;
+
+    /// Runs `c` for 300 steps from a fixed state: (q, dq, tau) at the end.
+    fn run<const N: usize>(mut c: ClosedLoop<8, N>) -> Vec<f64> {
+        c.reset(&[0.2, 0.1, -0.4], &[0.5, -0.2, 1.0], &[1.0, -0.2, 0.3]);
+        for _ in 0..300 {
+            c.sample();
+            assert!(c.advance(1e-3));
+        }
+        c.sample();
+        let (q, dq, tau) = c.state();
+        q.iter().chain(dq).chain(tau).copied().collect()
+    }
+
+    #[test]
+    fn the_chain_specialisation_equals_the_generic_tree() {
+        let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
+        let (kp, kd) = ([30.0, 200.0, 5.0], [3.0, 20.0, 0.5]);
+        let chain = run(ClosedLoop::<8, 3>::new(&model, &kp, &kd).unwrap());
+        let tree = run(ClosedLoop::<8>::new(&model, &kp, &kd).unwrap());
+        // The same operations in the same order: only the loop bounds became constants.
+        assert_eq!(chain, tree);
+        assert!(ClosedLoop::<8, 4>::new(&model, &kp, &kd).is_err(), "3 joints are not a chain of 4");
+        assert!(!is_chain(&model, 4) && is_chain(&model, 3));
+    }
 
     #[test]
     fn portable_and_avx2_builds_agree() {
