@@ -4,9 +4,10 @@ Per target, from rest at the benchmark start pose, on the nominal plant with the
 configuration: the ruckig bound (time-optimal rest-to-rest under the joints' speed,
 acceleration and jerk limits, ``erg.responsiveness``), erg's time-to-target
 (``|q − q_r|∞ < 0.01 rad`` and joint speeds below 0.05 rad/s from then on), their ratio,
-the straight-path bound under the Cartesian speed limits too (``straight_path_bound``: the
-hand's 2.5 rad/s, which the joint bound ignores, is what most moves hit) and erg's time over
-the larger of the two,
+the time-optimal bound along the straight joint path under the Cartesian speed limits too
+(``straight_path_bound``, joint speeds and accelerations included: the hand's 2.5 rad/s,
+which the joint bound ignores, is what most moves hit) and erg's time over the larger of the
+two,
 and the class that limited Δ on the most ticks while q_v was moving; medians and worst,
 for seeded random targets in free space and in the benchmark scene (targets at least the
 static margins δ from every obstacle, person and self pair; a run that the governor reports

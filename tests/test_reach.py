@@ -282,3 +282,28 @@ def test_a_target_beside_a_person_is_reached_exactly():
     assert not gov.field.target_admissible and not gov.info["at_target"]
     assert min_human_distance(ROBOT, gov.q_v, scene) >= CFG.humans.delta - 1e-3
     assert_no_violation(run)
+
+
+def test_straight_path_bound_is_the_time_optimal_profile_along_the_line():
+    """With one joint moving and the Cartesian limits out of reach, the straight-path bound
+    is the joint's own time-optimal trapezoid, which ruckig (jerk unlimited: an independent
+    solver) also finds; with several joints it is never below ruckig's synchronised bound,
+    nor below the same bound with accelerations unlimited; the Cartesian limits only raise it."""
+    from erg.responsiveness import PANDA_ACCELERATION, straight_path_bound
+
+    rng = np.random.default_rng(4)
+    unlimited_jerk = [1e12] * 7
+    for joint in (0, 1, 3):
+        q0 = Q_START.copy()
+        q1 = q0.copy()
+        q1[joint] += rng.uniform(0.2, 1.0)
+        free = straight_path_bound(ROBOT, q0, q1, v_max=math.inf, omega_max=math.inf, samples=2000)
+        assert free == pytest.approx(time_optimal_bound(q0, q1, ROBOT.dq_max, PANDA_ACCELERATION, unlimited_jerk), rel=1e-3)
+    for _ in range(5):
+        q0, q1 = (np.clip(Q_START + rng.normal(0.0, 0.6, 7), ROBOT.q_min, ROBOT.q_max) for _ in range(2))
+        free = straight_path_bound(ROBOT, q0, q1, v_max=math.inf, omega_max=math.inf)
+        limited = straight_path_bound(ROBOT, q0, q1)
+        assert free >= time_optimal_bound(q0, q1, ROBOT.dq_max, PANDA_ACCELERATION, unlimited_jerk) * (1 - 1e-3)
+        assert free >= straight_path_bound(ROBOT, q0, q1, v_max=math.inf, omega_max=math.inf, ddq_max=None)
+        assert limited >= free * (1 - 1e-9)
+    assert straight_path_bound(ROBOT, Q_START, Q_START) == 0.0

@@ -59,25 +59,45 @@ def time_optimal_bound(q0, q1, dq_max, ddq_max=PANDA_ACCELERATION, dddq_max=PAND
     return float(traj.duration)
 
 
-def straight_path_bound(robot, q0, q1, v_max: float = 1.7, omega_max: float = 2.5, samples: int = 400) -> float:
-    """A lower bound on the duration of any motion along the straight joint-space path from
-    ``q0`` to ``q1`` that keeps every joint speed within ``robot.dq_max`` and the
-    end-effector's speeds within ``v_max`` (m/s) and ``omega_max`` (rad/s); s.
+def straight_path_bound(robot, q0, q1, v_max: float = 1.7, omega_max: float = 2.5, samples: int = 400,
+                        ddq_max=PANDA_ACCELERATION) -> float:
+    """A lower bound on the duration of any rest-to-rest motion along the straight
+    joint-space path from ``q0`` to ``q1`` that keeps every joint speed within
+    ``robot.dq_max``, every joint acceleration within ``ddq_max`` (rad/s², None: not
+    limited) and the end-effector's speeds within ``v_max`` (m/s) and ``omega_max``
+    (rad/s); s.
 
-    The path speed ``ṡ`` (``q = q0 + s·(q1 − q0)``, ``s ∈ [0, 1]``) is at most
-    ``ṡ_max(s) = min(min_i dq_max_i/|Δq_i|, v_max/‖J_v Δq‖, omega_max/‖J_ω Δq‖)``; the bound is
-    ``∫ ds / ṡ_max(s)`` (trapezoidal over ``samples`` intervals), accelerations ignored.
-    The Cartesian limits are what the time-optimal joint bound does not see: where the hand
-    must turn far, this bound is the larger one and the governed arm (whose free-space path
-    is straight in joint space) cannot beat it.
+    The path speed ``ṡ`` (``q = q0 + s·Δq``, ``s ∈ [0, 1]``) is at most
+    ``ṡ_max(s) = min(min_i dq_max_i/|Δq_i|, v_max/‖J_v Δq‖, omega_max/‖J_ω Δq‖)`` at the
+    ``samples + 1`` grid points, and on a straight path ``q̈ = Δq·s̈``, so ``|s̈| ≤
+    a = min_i ddq_max_i/|Δq_i|``. The time-optimal profile under both is the classic
+    forward-backward pass on ``u = ṡ²`` (``u`` grows or shrinks by at most ``2·a·h`` per
+    interval ``h``, from rest to rest); its duration, ``Σ 2h/(√u_k + √u_k+1)``, is the
+    bound (jerk ignored, which only lowers it). The Cartesian limits are what the
+    time-optimal joint bound does not see: where the hand must turn far, this bound is the
+    larger one and the governed arm (whose free-space path is straight in joint space)
+    cannot beat it.
     """
     q0, d = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float)
+    if not d.any():
+        return 0.0
     joint = float(np.max(np.abs(d) / np.asarray(robot.dq_max)))
-    slowness = []
-    for s in np.linspace(0.0, 1.0, samples + 1):
+    slowness = np.empty(samples + 1)
+    for k, s in enumerate(np.linspace(0.0, 1.0, samples + 1)):
         twist = robot.frame_jacobian(q0 + s * d) @ d
-        slowness.append(max(joint, math.sqrt(twist[:3] @ twist[:3]) / v_max, math.sqrt(twist[3:] @ twist[3:]) / omega_max))
-    return (math.fsum(slowness) - 0.5 * (slowness[0] + slowness[-1])) / samples  # trapezoids
+        slowness[k] = max(joint, math.sqrt(twist[:3] @ twist[:3]) / v_max, math.sqrt(twist[3:] @ twist[3:]) / omega_max)
+    h = 1.0 / samples
+    u = slowness ** -2.0  # the speed limit, as ṡ²
+    if ddq_max is not None:
+        step = 2.0 * h * float(np.min(np.asarray(ddq_max, dtype=float) / np.where(d != 0.0, np.abs(d), np.nan), initial=np.inf,
+                                      where=d != 0.0))
+        u[0] = u[-1] = 0.0
+        for k in range(samples):
+            u[k + 1] = min(u[k + 1], u[k] + step)
+        for k in range(samples, 0, -1):
+            u[k - 1] = min(u[k - 1], u[k] + step)
+    v = np.sqrt(u)
+    return float(np.sum(2.0 * h / (v[:-1] + v[1:])))
 
 
 def random_targets(robot, n: int, seed: int, admissible, margin: float = 0.3) -> list[np.ndarray]:
