@@ -123,33 +123,40 @@ pub(crate) struct ClosedLoop<const L: usize, const N: usize = 0> {
     ddq: Lanes<L>,
 }
 
+/// `a b + c`: fused (one rounding) in the FMA build, where it is one instruction;
+/// unfused in the portable one, where `mul_add` would be a slow library call.
+#[inline(always)]
+fn madd<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if F {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+#[inline(always)]
+fn dot<const F: bool>(a: [f64; 3], b: [f64; 3]) -> f64 {
+    madd::<F>(a[2], b[2], madd::<F>(a[1], b[1], a[0] * b[0]))
+}
+
 /// The 3×3 product `a b`, row-major.
 #[inline(always)]
-fn mul3(a: &[f64; 9], b: &[f64; 9]) -> [f64; 9] {
+fn mul3<const F: bool>(a: &[f64; 9], b: &[f64; 9]) -> [f64; 9] {
     std::array::from_fn(|k| {
         let (r, c) = (k / 3, k % 3);
-        a[3 * r] * b[c] + a[3 * r + 1] * b[3 + c] + a[3 * r + 2] * b[6 + c]
+        dot::<F>([a[3 * r], a[3 * r + 1], a[3 * r + 2]], [b[c], b[3 + c], b[6 + c]])
     })
 }
 
 /// The 3×3 (row-major) matrix `r` times `v`.
 #[inline(always)]
-fn rot_mul(r: &[f64; 9], v: [f64; 3]) -> [f64; 3] {
-    [
-        r[0] * v[0] + r[1] * v[1] + r[2] * v[2],
-        r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
-        r[6] * v[0] + r[7] * v[1] + r[8] * v[2],
-    ]
+fn rot_mul<const F: bool>(r: &[f64; 9], v: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|k| dot::<F>([r[3 * k], r[3 * k + 1], r[3 * k + 2]], v))
 }
 
 #[inline(always)]
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-#[inline(always)]
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+fn cross<const F: bool>(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [madd::<F>(a[1], b[2], -(a[2] * b[1])), madd::<F>(a[2], b[0], -(a[0] * b[2])), madd::<F>(a[0], b[1], -(a[1] * b[0]))]
 }
 
 #[inline(always)]
@@ -162,14 +169,22 @@ fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
+/// `a s + b`.
+#[inline(always)]
+fn scale_add<const F: bool>(a: [f64; 3], s: f64, b: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|k| madd::<F>(a[k], s, b[k]))
+}
+
 /// Symmetric `[xx, yy, zz, xy, xz, yz]` times a vector.
 #[inline(always)]
-fn sym_mul(i: [f64; 6], v: [f64; 3]) -> [f64; 3] {
-    [
-        i[0] * v[0] + i[3] * v[1] + i[4] * v[2],
-        i[3] * v[0] + i[1] * v[1] + i[5] * v[2],
-        i[4] * v[0] + i[5] * v[1] + i[2] * v[2],
-    ]
+fn sym_mul<const F: bool>(i: [f64; 6], v: [f64; 3]) -> [f64; 3] {
+    [dot::<F>([i[0], i[3], i[4]], v), dot::<F>([i[3], i[1], i[5]], v), dot::<F>([i[4], i[5], i[2]], v)]
+}
+
+/// `a · b + c · d`: a motion `(a, c)` applied to a force `(b, d)`.
+#[inline(always)]
+fn dot2<const F: bool>(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> f64 {
+    madd::<F>(c[2], d[2], madd::<F>(c[1], d[1], madd::<F>(c[0], d[0], dot::<F>(a, b))))
 }
 
 #[inline(always)]
@@ -192,18 +207,19 @@ fn get<const L: usize, const K: usize>(v: &[Lanes<L>; K], l: usize) -> [f64; K] 
 /// The spatial inertia `(m, h, I_O)` at the world origin applied to the motion
 /// `(lin, ang)`: the momentum `(m lin + ang × h, h × lin + I_O ang)`.
 #[inline(always)]
-fn apply_inertia(m: f64, h: [f64; 3], i: [f64; 6], lin: [f64; 3], ang: [f64; 3]) -> ([f64; 3], [f64; 3]) {
-    (add(scale(lin, m), cross(ang, h)), add(cross(h, lin), sym_mul(i, ang)))
+fn apply_inertia<const F: bool>(m: f64, h: [f64; 3], i: [f64; 6], lin: [f64; 3], ang: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    (scale_add::<F>(lin, m, cross::<F>(ang, h)), add(cross::<F>(h, lin), sym_mul::<F>(i, ang)))
 }
 
 /// `sin δ` and `cos δ` for `|δ| ≤` [`INCREMENTAL_ANGLE_MAX`], Horner form.
 #[inline(always)]
-fn sin_cos_small(d: f64) -> (f64, f64) {
+fn sin_cos_small<const F: bool>(d: f64) -> (f64, f64) {
     // Reciprocal constants: a division per term would cost more than the whole series.
     let d2 = d * d;
-    let s = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0) * (1.0 - d2 * (1.0 / 72.0) * (1.0 - d2 * (1.0 / 110.0))))));
-    let c = 1.0
-        - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0) * (1.0 - d2 * (1.0 / 56.0) * (1.0 - d2 * (1.0 / 90.0) * (1.0 - d2 * (1.0 / 132.0))))));
+    // `1 − d² k x`.
+    let t = |k: f64, x: f64| madd::<F>(-(d2 * k), x, 1.0);
+    let s = d * t(1.0 / 6.0, t(1.0 / 20.0, t(1.0 / 42.0, t(1.0 / 72.0, t(1.0 / 110.0, 1.0)))));
+    let c = t(0.5, t(1.0 / 12.0, t(1.0 / 30.0, t(1.0 / 56.0, t(1.0 / 90.0, t(1.0 / 132.0, 1.0))))));
     (s, c)
 }
 
@@ -339,17 +355,17 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     /// World poses: the local joint transforms for all lanes at once, then the products
     /// down the tree.
     #[inline(always)]
-    fn kinematics(&mut self) {
+    fn kinematics<const F: bool>(&mut self) {
         let mut loc_rot = [[0.0; L]; 9];
         let mut loc_pos = [[0.0; L]; 3];
         for l in 0..L {
             let (s, c) = (self.sin[l], self.cos[l]);
             for k in 0..9 {
-                loc_rot[k][l] = c * self.rot_c[k][l] + s * self.rot_s[k][l] + self.rot_1[k][l];
+                loc_rot[k][l] = madd::<F>(c, self.rot_c[k][l], madd::<F>(s, self.rot_s[k][l], self.rot_1[k][l]));
             }
             let d = (1.0 - self.revolute[l]) * self.q[l];
             for k in 0..3 {
-                loc_pos[k][l] = self.trans[k][l] + d * self.slide[k][l];
+                loc_pos[k][l] = madd::<F>(d, self.slide[k][l], self.trans[k][l]);
             }
         }
         for i in 0..self.len() {
@@ -358,7 +374,7 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
                 None => (lr, lp),
                 Some(pa) => {
                     let (pr, pp) = (get(&self.rot, pa), get3(&self.pos, pa));
-                    (mul3(&pr, &lr), add(rot_mul(&pr, lp), pp))
+                    (mul3::<F>(&pr, &lr), add(rot_mul::<F>(&pr, lp), pp))
                 }
             };
             for k in 0..9 {
@@ -371,42 +387,39 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     /// Motion subspaces, world centres of mass and inertias, the composite inertias and
     /// the gravity torques.
     #[inline(always)]
-    fn inertias(&mut self) {
+    fn inertias<const F: bool>(&mut self) {
         for l in 0..L {
             let r = get(&self.rot, l);
             let p = get3(&self.pos, l);
-            let rv = |v: [f64; 3]| rot_mul(&r, v);
+            let rv = |v: [f64; 3]| rot_mul::<F>(&r, v);
             let w = rv(get3(&self.axis, l));
             let rev = self.revolute[l];
             // Revolute: the body point at the origin moves with ω × (0 − p) = p × ω.
             set3(&mut self.s_ang, l, scale(w, rev));
-            set3(&mut self.s_lin, l, add(scale(cross(p, w), rev), scale(w, 1.0 - rev)));
+            set3(&mut self.s_lin, l, scale_add::<F>(cross::<F>(p, w), rev, scale(w, 1.0 - rev)));
             let m = self.mass[l];
             let c = add(rv(get3(&self.com, l)), p);
             let ic = get(&self.inertia, l);
-            // R I_c Rᵀ, then the parallel-axis shift to the origin.
-            let t = [
-                [r[0] * ic[0] + r[1] * ic[3] + r[2] * ic[4], r[0] * ic[3] + r[1] * ic[1] + r[2] * ic[5], r[0] * ic[4] + r[1] * ic[5] + r[2] * ic[2]],
-                [r[3] * ic[0] + r[4] * ic[3] + r[5] * ic[4], r[3] * ic[3] + r[4] * ic[1] + r[5] * ic[5], r[3] * ic[4] + r[4] * ic[5] + r[5] * ic[2]],
-                [r[6] * ic[0] + r[7] * ic[3] + r[8] * ic[4], r[6] * ic[3] + r[7] * ic[1] + r[8] * ic[5], r[6] * ic[4] + r[7] * ic[5] + r[8] * ic[2]],
-            ];
+            // R I_c Rᵀ (row a of R I_c is I_c times row a of R, I_c being symmetric),
+            // then the parallel-axis shift to the origin.
             let row = |a: usize| [r[3 * a], r[3 * a + 1], r[3 * a + 2]];
+            let t = [sym_mul::<F>(ic, row(0)), sym_mul::<F>(ic, row(1)), sym_mul::<F>(ic, row(2))];
             let i_c = [
-                dot(t[0], row(0)),
-                dot(t[1], row(1)),
-                dot(t[2], row(2)),
-                dot(t[0], row(1)),
-                dot(t[0], row(2)),
-                dot(t[1], row(2)),
+                dot::<F>(t[0], row(0)),
+                dot::<F>(t[1], row(1)),
+                dot::<F>(t[2], row(2)),
+                dot::<F>(t[0], row(1)),
+                dot::<F>(t[0], row(2)),
+                dot::<F>(t[1], row(2)),
             ];
-            let cc = dot(c, c);
+            let cc = dot::<F>(c, c);
             let i_o = [
-                i_c[0] + m * (cc - c[0] * c[0]),
-                i_c[1] + m * (cc - c[1] * c[1]),
-                i_c[2] + m * (cc - c[2] * c[2]),
-                i_c[3] - m * c[0] * c[1],
-                i_c[4] - m * c[0] * c[2],
-                i_c[5] - m * c[1] * c[2],
+                madd::<F>(m, madd::<F>(-c[0], c[0], cc), i_c[0]),
+                madd::<F>(m, madd::<F>(-c[1], c[1], cc), i_c[1]),
+                madd::<F>(m, madd::<F>(-c[2], c[2], cc), i_c[2]),
+                madd::<F>(-(m * c[0]), c[1], i_c[3]),
+                madd::<F>(-(m * c[0]), c[2], i_c[4]),
+                madd::<F>(-(m * c[1]), c[2], i_c[5]),
             ];
             set3(&mut self.com_w, l, c);
             set3(&mut self.c_h, l, scale(c, m));
@@ -432,18 +445,18 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             // (M up, H × up) at the origin.
             let up = self.up;
             let f_lin = scale(up, self.c_m[l]);
-            let f_ang = cross(get3(&self.c_h, l), up);
-            self.gravity[l] = dot(get3(&self.s_lin, l), f_lin) + dot(get3(&self.s_ang, l), f_ang);
+            let f_ang = cross::<F>(get3(&self.c_h, l), up);
+            self.gravity[l] = dot2::<F>(get3(&self.s_lin, l), f_lin, get3(&self.s_ang, l), f_ang);
         }
     }
 
     /// The PD+g torques and the margins of [`Prediction::margins`].
     #[inline(always)]
-    fn torques(&mut self) {
+    fn torques<const F: bool>(&mut self) {
         let mut m = [[0.0; L]; 3];
         for l in 0..L {
             let (q, dq) = (self.q[l], self.dq[l]);
-            self.tau[l] = self.kp[l] * (self.q_v[l] - q) - self.kd[l] * dq + self.gravity[l];
+            self.tau[l] = madd::<F>(self.kp[l], self.q_v[l] - q, madd::<F>(-self.kd[l], dq, self.gravity[l]));
             // Padding lanes have infinite limits.
             m[0][l] = self.tau_max[l] - self.tau[l].abs();
             m[1][l] = (self.q_max[l] - q).min(q - self.q_min[l]);
@@ -455,14 +468,13 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     /// Body twists, then `C q̇` by Newton–Euler with `q̈ = 0` (gravity excluded), into
     /// `ddq ← K_P (q_v − q) − K_D q̇ − C q̇`.
     #[inline(always)]
-    fn newton_euler(&mut self) {
+    fn newton_euler<const F: bool>(&mut self) {
         for i in 0..self.len() {
-            let dq = self.dq[i];
-            let (mut vl, mut va) = (scale(get3(&self.s_lin, i), dq), scale(get3(&self.s_ang, i), dq));
-            if let Some(pa) = self.parent_of(i) {
-                vl = add(vl, get3(&self.v_lin, pa));
-                va = add(va, get3(&self.v_ang, pa));
-            }
+            let (dq, sl, sa) = (self.dq[i], get3(&self.s_lin, i), get3(&self.s_ang, i));
+            let (vl, va) = match self.parent_of(i) {
+                None => (scale(sl, dq), scale(sa, dq)),
+                Some(pa) => (scale_add::<F>(sl, dq, get3(&self.v_lin, pa)), scale_add::<F>(sa, dq, get3(&self.v_ang, pa))),
+            };
             set3(&mut self.v_lin, i, vl);
             set3(&mut self.v_ang, i, va);
         }
@@ -471,8 +483,8 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             let dq = self.dq[l];
             let (ml, ma) = (scale(get3(&self.s_lin, l), dq), scale(get3(&self.s_ang, l), dq));
             let (vl, va) = (get3(&self.v_lin, l), get3(&self.v_ang, l));
-            set3(&mut self.a_lin, l, add(cross(va, ml), cross(vl, ma)));
-            set3(&mut self.a_ang, l, cross(va, ma));
+            set3(&mut self.a_lin, l, add(cross::<F>(va, ml), cross::<F>(vl, ma)));
+            set3(&mut self.a_ang, l, cross::<F>(va, ma));
         }
         for i in 0..self.len() {
             if let Some(pa) = self.parent_of(i) {
@@ -488,12 +500,12 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             let (m, c, i_c) = (self.mass[l], get3(&self.com_w, l), get(&self.i_cw, l));
             let (vl, w) = (get3(&self.v_lin, l), get3(&self.v_ang, l));
             let (al, alpha) = (get3(&self.a_lin, l), get3(&self.a_ang, l));
-            let v_c = add(vl, cross(w, c));
-            let a_c = add(add(al, cross(alpha, c)), cross(w, v_c));
+            let v_c = add(vl, cross::<F>(w, c));
+            let a_c = add(add(al, cross::<F>(alpha, c)), cross::<F>(w, v_c));
             let f = scale(a_c, m);
-            let n_c = add(sym_mul(i_c, alpha), cross(w, sym_mul(i_c, w)));
+            let n_c = add(sym_mul::<F>(i_c, alpha), cross::<F>(w, sym_mul::<F>(i_c, w)));
             set3(&mut self.f_lin, l, f);
-            set3(&mut self.f_ang, l, add(n_c, cross(c, f)));
+            set3(&mut self.f_ang, l, add(n_c, cross::<F>(c, f)));
         }
         for i in (0..self.len()).rev() {
             if let Some(pa) = self.parent_of(i) {
@@ -504,8 +516,8 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             }
         }
         for l in 0..L {
-            let c_dq = dot(get3(&self.s_lin, l), get3(&self.f_lin, l)) + dot(get3(&self.s_ang, l), get3(&self.f_ang, l));
-            self.ddq[l] = self.kp[l] * (self.q_v[l] - self.q[l]) - self.kd[l] * self.dq[l] - c_dq;
+            let c_dq = dot2::<F>(get3(&self.s_lin, l), get3(&self.f_lin, l), get3(&self.s_ang, l), get3(&self.f_ang, l));
+            self.ddq[l] = madd::<F>(self.kp[l], self.q_v[l] - self.q[l], madd::<F>(-self.kd[l], self.dq[l], -c_dq));
         }
     }
 
@@ -521,12 +533,12 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     /// The lower triangle of the mass matrix from the composite inertias, `M_ij`
     /// (`i ≥ j`) stored in row `j`: `mass_matrix[j][i]`.
     #[inline(always)]
-    fn mass_matrix(&mut self) {
+    fn mass_matrix<const F: bool>(&mut self) {
         let mut col_lin = [[0.0; L]; 3];
         let mut col_ang = [[0.0; L]; 3];
         for l in 0..L {
             let (sl, sa) = (get3(&self.s_lin, l), get3(&self.s_ang, l));
-            let (fl, fa) = apply_inertia(self.c_m[l], get3(&self.c_h, l), get(&self.c_i, l), sl, sa);
+            let (fl, fa) = apply_inertia::<F>(self.c_m[l], get3(&self.c_h, l), get(&self.c_i, l), sl, sa);
             set3(&mut col_lin, l, fl);
             set3(&mut col_ang, l, fa);
         }
@@ -536,8 +548,7 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             let (sl, sa) = (get3(&self.s_lin, j), get3(&self.s_ang, j));
             let (row, mask) = (&mut self.mass_matrix[j], &self.subtree[j]);
             for i in 0..L {
-                let m = sl[0] * col_lin[0][i] + sl[1] * col_lin[1][i] + sl[2] * col_lin[2][i];
-                row[i] = mask[i] * (m + sa[0] * col_ang[0][i] + sa[1] * col_ang[1][i] + sa[2] * col_ang[2][i]);
+                row[i] = mask[i] * dot2::<F>(sl, get3(&col_lin, i), sa, get3(&col_ang, i));
             }
         }
     }
@@ -551,7 +562,7 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     /// reciprocal per pivot, only the last product of each sum waiting for the element
     /// just computed, and each pivot's reciprocal needed only for its own column.
     #[inline(always)]
-    fn factorize(&mut self) -> bool {
+    fn factorize<const F: bool>(&mut self) -> bool {
         let n = self.len();
         let (m, u, x) = (&self.mass_matrix, &mut self.unit, &mut self.ddq);
         // Row i of `f`: L_ij D_j for j < i; `u[i][j] = L_ij`.
@@ -560,15 +571,15 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             for j in 0..i {
                 let mut s = m[j][i];
                 for k in 0..j {
-                    s -= f[k] * u[j][k];
+                    s = madd::<F>(-f[k], u[j][k], s);
                 }
                 f[j] = s;
             }
             let (mut d, mut y) = (m[i][i], x[i]);
             for k in 0..i {
                 u[i][k] = f[k] * self.inv_diag[k];
-                d -= f[k] * u[i][k];
-                y -= u[i][k] * x[k];
+                d = madd::<F>(-f[k], u[i][k], d);
+                y = madd::<F>(-u[i][k], x[k], y);
             }
             if !(d > 0.0) {
                 return false;
@@ -584,12 +595,12 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
 
     /// `ddq ← L⁻ᵀ ddq`, completing `q̈ = M⁻¹ (K_P (q_v − q) − K_D q̇ − C q̇)`.
     #[inline(always)]
-    fn back_substitute(&mut self) {
+    fn back_substitute<const F: bool>(&mut self) {
         let (n, u, x) = (self.len(), &self.unit, &mut self.ddq);
         for i in (0..n).rev() {
             let mut s = x[i];
             for k in i + 1..n {
-                s -= u[k][i] * x[k];
+                s = madd::<F>(-u[k][i], x[k], s);
             }
             x[i] = s;
         }
@@ -667,7 +678,7 @@ impl<const L: usize, const N: usize> Prediction for ClosedLoop<L, N> {
             // SAFETY: the CPU was found to support AVX2 and FMA in `new`.
             return unsafe { self.sample_avx2() };
         }
-        self.sample_lanes();
+        self.sample_lanes::<false>();
     }
 
     fn poses(&self, poses: &mut [Pose]) {
@@ -677,10 +688,11 @@ impl<const L: usize, const N: usize> Prediction for ClosedLoop<L, N> {
     }
 
     fn point_velocity(&self, b: usize, point: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-        let p = rot_mul(&get(&self.rot, b), (*point).into());
+        // Outside the FMA build: unfused.
+        let p = rot_mul::<false>(&get(&self.rot, b), (*point).into());
         let (v, w) = (get3(&self.v_lin, b), get3(&self.v_ang, b));
         // The body point at x moves with v_O + ω × x.
-        (Vector3::from(add(v, cross(w, add(p, get3(&self.pos, b))))), Vector3::from(w))
+        (Vector3::from(add(v, cross::<false>(w, add(p, get3(&self.pos, b))))), Vector3::from(w))
     }
 
     fn kinetic_energy(&self) -> f64 {
@@ -703,7 +715,7 @@ impl<const L: usize, const N: usize> Prediction for ClosedLoop<L, N> {
             // SAFETY: as in `sample`.
             return unsafe { self.advance_avx2(dt) };
         }
-        self.advance_lanes(dt)
+        self.advance_lanes::<false>(dt)
     }
 
     fn state(&self) -> (&[f64], &[f64], &[f64]) {
@@ -720,41 +732,43 @@ impl<const L: usize, const N: usize> Prediction for ClosedLoop<L, N> {
 }
 
 impl<const L: usize, const N: usize> ClosedLoop<L, N> {
-    /// [`Prediction::sample`] compiled for AVX2: twice the lanes per instruction.
+    /// [`Prediction::sample`] compiled for AVX2 and FMA: twice the lanes per
+    /// instruction, and each `a b + c` one fused instruction (and one rounding).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn sample_avx2(&mut self) {
-        self.sample_lanes();
+        self.sample_lanes::<true>();
     }
 
-    /// [`Prediction::advance`] compiled for AVX2.
+    /// [`Prediction::advance`] compiled for AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn advance_avx2(&mut self, dt: f64) -> bool {
-        self.advance_lanes(dt)
+        self.advance_lanes::<true>(dt)
     }
 
     #[inline(always)]
-    fn sample_lanes(&mut self) {
-        self.kinematics();
-        self.inertias();
-        self.torques();
-        self.newton_euler();
-        self.mass_matrix();
-        self.factored = self.factorize();
+    /// `F`: with fused multiply-adds (the FMA build).
+    fn sample_lanes<const F: bool>(&mut self) {
+        self.kinematics::<F>();
+        self.inertias::<F>();
+        self.torques::<F>();
+        self.newton_euler::<F>();
+        self.mass_matrix::<F>();
+        self.factored = self.factorize::<F>();
     }
 
     #[inline(always)]
-    fn advance_lanes(&mut self, dt: f64) -> bool {
+    fn advance_lanes<const F: bool>(&mut self, dt: f64) -> bool {
         if !self.factored {
             return false;
         }
-        self.back_substitute();
+        self.back_substitute::<F>();
         let mut big = 0.0f64;
         let mut step = [0.0; L];
         for l in 0..L {
-            self.dq[l] += dt * self.ddq[l];
-            let q = self.q[l] + dt * self.dq[l];
+            self.dq[l] = madd::<F>(dt, self.ddq[l], self.dq[l]);
+            let q = madd::<F>(dt, self.dq[l], self.q[l]);
             // The change of the angle as stored, so that sine and cosine track q itself.
             step[l] = self.revolute[l] * (q - self.q[l]);
             self.q[l] = q;
@@ -762,10 +776,10 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
         }
         if big <= INCREMENTAL_ANGLE_MAX {
             for l in 0..L {
-                let (sd, cd) = sin_cos_small(step[l]);
+                let (sd, cd) = sin_cos_small::<F>(step[l]);
                 let (s, c) = (self.sin[l], self.cos[l]);
-                self.sin[l] = s * cd + c * sd;
-                self.cos[l] = c * cd - s * sd;
+                self.sin[l] = madd::<F>(s, cd, c * sd);
+                self.cos[l] = madd::<F>(c, cd, -(s * sd));
             }
         } else {
             // Also a NaN step (a diverged prediction): the state carries the NaN on.
@@ -834,8 +848,10 @@ mod tests {
         }
         let (qa, dqa, ga) = a.state();
         let (qb, dqb, gb) = b.state();
+        // The AVX2 build fuses each `a b + c` (one rounding instead of two): over 300 steps
+        // the two drift apart by a few ulps (at most 1.9e-15 relative, measured).
         for (x, y) in qa.iter().chain(dqa).chain(ga).zip(qb.iter().chain(dqb).chain(gb)) {
-            assert!((x - y).abs() <= 1e-15 * (1.0 + y.abs()), "{x} vs {y}");
+            assert!((x - y).abs() <= 5e-15 * (1.0 + y.abs()), "{x} vs {y}");
         }
         assert!(qa.iter().zip([0.2, 0.1, -0.4]).any(|(q, q0)| (q - q0).abs() > 0.05), "the arm moved");
     }
