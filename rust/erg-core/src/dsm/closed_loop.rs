@@ -353,34 +353,31 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     }
 
     /// World poses: the local joint transforms for all lanes at once, then the products
-    /// down the tree.
+    /// down the tree, in place (a parent's lane precedes its children's).
     #[inline(always)]
     fn kinematics<const F: bool>(&mut self) {
-        let mut loc_rot = [[0.0; L]; 9];
-        let mut loc_pos = [[0.0; L]; 3];
+        // Into the pose fields rather than local arrays, whose zeroing would not be
+        // optimised away.
         for l in 0..L {
             let (s, c) = (self.sin[l], self.cos[l]);
             for k in 0..9 {
-                loc_rot[k][l] = madd::<F>(c, self.rot_c[k][l], madd::<F>(s, self.rot_s[k][l], self.rot_1[k][l]));
+                self.rot[k][l] = madd::<F>(c, self.rot_c[k][l], madd::<F>(s, self.rot_s[k][l], self.rot_1[k][l]));
             }
             let d = (1.0 - self.revolute[l]) * self.q[l];
             for k in 0..3 {
-                loc_pos[k][l] = madd::<F>(d, self.slide[k][l], self.trans[k][l]);
+                self.pos[k][l] = madd::<F>(d, self.slide[k][l], self.trans[k][l]);
             }
         }
         for i in 0..self.len() {
-            let (lr, lp) = (get(&loc_rot, i), get(&loc_pos, i));
-            let (r, p) = match self.parent_of(i) {
-                None => (lr, lp),
-                Some(pa) => {
-                    let (pr, pp) = (get(&self.rot, pa), get3(&self.pos, pa));
-                    (mul3::<F>(&pr, &lr), add(rot_mul::<F>(&pr, lp), pp))
+            if let Some(pa) = self.parent_of(i) {
+                let (lr, lp) = (get(&self.rot, i), get3(&self.pos, i));
+                let (pr, pp) = (get(&self.rot, pa), get3(&self.pos, pa));
+                let r = mul3::<F>(&pr, &lr);
+                for k in 0..9 {
+                    self.rot[k][i] = r[k];
                 }
-            };
-            for k in 0..9 {
-                self.rot[k][i] = r[k];
+                set3(&mut self.pos, i, add(rot_mul::<F>(&pr, lp), pp));
             }
-            set3(&mut self.pos, i, p);
         }
     }
 
