@@ -504,17 +504,20 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             set3(&mut self.f_lin, l, f);
             set3(&mut self.f_ang, l, add(n_c, cross::<F>(c, f)));
         }
+        for l in 0..L {
+            self.ddq[l] = madd::<F>(self.kp[l], self.q_v[l] - self.q[l], -self.kd[l] * self.dq[l]);
+        }
+        // `C q̇` joint by joint as the force sums climb the tree (leaves first: body i's
+        // subtree force is complete when i is reached), cheaper than a lane pass after.
         for i in (0..self.len()).rev() {
+            let (fl, fa) = (get3(&self.f_lin, i), get3(&self.f_ang, i));
+            self.ddq[i] -= dot2::<F>(get3(&self.s_lin, i), fl, get3(&self.s_ang, i), fa);
             if let Some(pa) = self.parent_of(i) {
                 for k in 0..3 {
-                    self.f_lin[k][pa] += self.f_lin[k][i];
-                    self.f_ang[k][pa] += self.f_ang[k][i];
+                    self.f_lin[k][pa] += fl[k];
+                    self.f_ang[k][pa] += fa[k];
                 }
             }
-        }
-        for l in 0..L {
-            let c_dq = dot2::<F>(get3(&self.s_lin, l), get3(&self.f_lin, l), get3(&self.s_ang, l), get3(&self.f_ang, l));
-            self.ddq[l] = madd::<F>(self.kp[l], self.q_v[l] - self.q[l], madd::<F>(-self.kd[l], self.dq[l], -c_dq));
         }
     }
 
