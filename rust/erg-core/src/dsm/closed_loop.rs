@@ -381,8 +381,7 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
         }
     }
 
-    /// Motion subspaces, world centres of mass and inertias, the composite inertias and
-    /// the gravity torques.
+    /// Motion subspaces, world centres of mass and inertias, and the composite inertias.
     #[inline(always)]
     fn inertias<const F: bool>(&mut self) {
         for l in 0..L {
@@ -436,14 +435,6 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
                     self.c_i[k][pa] += self.c_i[k][i];
                 }
             }
-        }
-        for l in 0..L {
-            // Joint `l` carries its subtree accelerated upwards: the wrench
-            // (M up, H × up) at the origin.
-            let up = self.up;
-            let f_lin = scale(up, self.c_m[l]);
-            let f_ang = cross::<F>(get3(&self.c_h, l), up);
-            self.gravity[l] = dot2::<F>(get3(&self.s_lin, l), f_lin, get3(&self.s_ang, l), f_ang);
         }
     }
 
@@ -531,7 +522,7 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     }
 
     /// The lower triangle of the mass matrix from the composite inertias, `M_ij`
-    /// (`i ≥ j`) stored in row `j`: `mass_matrix[j][i]`.
+    /// (`i ≥ j`) stored in row `j`: `mass_matrix[j][i]`; and the gravity torques.
     #[inline(always)]
     fn mass_matrix<const F: bool>(&mut self) {
         let mut col_lin = [[0.0; L]; 3];
@@ -541,6 +532,9 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             let (fl, fa) = apply_inertia::<F>(self.c_m[l], get3(&self.c_h, l), get(&self.c_i, l), sl, sa);
             set3(&mut col_lin, l, fl);
             set3(&mut col_ang, l, fa);
+            // Joint `l` carries its subtree accelerated upwards, `a = (up, 0)`:
+            // `S_lᵀ I_l^c a = (I_l^c S_l) · a` (a spatial inertia is symmetric).
+            self.gravity[l] = dot::<F>(fl, self.up);
         }
         // M_ij = S_j · (I_i^c S_i) for every i that body j supports (i itself included):
         // row j over all lanes at once, masked to j's subtree.
@@ -752,9 +746,9 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
     fn sample_lanes<const F: bool>(&mut self) {
         self.kinematics::<F>();
         self.inertias::<F>();
-        self.torques::<F>();
         self.newton_euler::<F>();
         self.mass_matrix::<F>();
+        self.torques::<F>();
         self.factored = self.factorize::<F>();
     }
 
