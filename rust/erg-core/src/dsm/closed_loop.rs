@@ -370,15 +370,21 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
         }
         for i in 0..self.len() {
             if let Some(pa) = self.parent_of(i) {
-                let (lr, lp) = (get(&self.rot, i), get3(&self.pos, i));
-                let (pr, pp) = (get(&self.rot, pa), get3(&self.pos, pa));
-                let r = mul3::<F>(&pr, &lr);
+                let r = mul3::<F>(&get(&self.rot, pa), &get(&self.rot, i));
                 for k in 0..9 {
                     self.rot[k][i] = r[k];
                 }
-                set3(&mut self.pos, i, add(rot_mul::<F>(&pr, lp), pp));
             }
         }
+        // The placements in world axes for all lanes at once, then only their sums walk
+        // down the tree.
+        for l in 0..L {
+            if let Some(pa) = self.parent_of(l) {
+                let t = rot_mul::<F>(&get(&self.rot, pa), get3(&self.pos, l));
+                set3(&mut self.pos, l, t);
+            }
+        }
+        Self::sum_down(&self.parent, self.len(), &mut self.pos);
     }
 
     /// Motion subspaces, world centres of mass and inertias, and the composite inertias.
@@ -474,14 +480,8 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
             set3(&mut self.a_lin, l, add(cross::<F>(va, ml), cross::<F>(vl, ma)));
             set3(&mut self.a_ang, l, cross::<F>(va, ma));
         }
-        for i in 0..self.len() {
-            if let Some(pa) = self.parent_of(i) {
-                for k in 0..3 {
-                    self.a_lin[k][i] += self.a_lin[k][pa];
-                    self.a_ang[k][i] += self.a_ang[k][pa];
-                }
-            }
-        }
+        Self::sum_down(&self.parent, self.len(), &mut self.a_lin);
+        Self::sum_down(&self.parent, self.len(), &mut self.a_ang);
         for l in 0..L {
             // Newton–Euler about the centre of mass c, then the moment carried to the
             // origin: cheaper than applying the spatial inertia at the origin twice.
@@ -514,10 +514,30 @@ impl<const L: usize, const N: usize> ClosedLoop<L, N> {
 
     #[inline(always)]
     fn parent_of(&self, i: usize) -> Option<usize> {
+        Self::parent_in(&self.parent, i)
+    }
+
+    /// Body `i`'s parent lane in `parent` ([`ClosedLoop::parent`]): a constant for a
+    /// chain.
+    #[inline(always)]
+    fn parent_in(parent: &[usize; L], i: usize) -> Option<usize> {
         if N > 0 {
             i.checked_sub(1)
         } else {
-            (self.parent[i] != usize::MAX).then_some(self.parent[i])
+            (parent[i] != usize::MAX).then_some(parent[i])
+        }
+    }
+
+    /// `x[body] += x[parent]` over the first `n` bodies, root first, for every component
+    /// of `x`: per-body terms summed down each path from the base.
+    #[inline(always)]
+    fn sum_down(parent: &[usize; L], n: usize, x: &mut [Lanes<L>]) {
+        for i in 0..n {
+            if let Some(pa) = Self::parent_in(parent, i) {
+                for c in x.iter_mut() {
+                    c[i] += c[pa];
+                }
+            }
         }
     }
 
