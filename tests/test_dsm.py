@@ -351,3 +351,24 @@ def test_bad_input_leaves_no_trace(robot):
 def test_config_mismatch_is_refused(robot):
     with pytest.raises(ValueError, match="kp"):
         erg.DynamicSafetyMargin(robot, None, erg.Config(gains={"kp": [1.0] * 6, "kd": [1.0] * 6}))
+
+
+def test_moving_obstacles_exact_mode_equals_reference(robot, reference, speed=1.5):
+    """Every obstacle of the benchmark scene with a speed bound (every distance shrinking by
+    speed · t): the exact mode's pair screen must carry each pair's lower bound down at
+    that speed too, or it skips a pair whose distance has come below the running minimum
+    and Δ is above the definition. Against the reference, obstacle classes limiting."""
+    obstacles = [dict(o, group="obstacles", speed=speed) for o in benchmark.OBSTACLES]
+    scene = erg.Scene()
+    benchmark.populate(scene, obstacles)
+    cfg = config(obstacles={"kappa": 50.0})
+    dsm = erg.DynamicSafetyMargin(robot, scene, cfg)
+    rng = np.random.default_rng(31)
+    limited = 0
+    for _ in range(15):
+        q, dq, q_v = random_case(robot, rng, spread=0.6)
+        dsm.evaluate(q, dq, q_v)
+        ref = reference.evaluate(q, dq, q_v, obstacles, cfg)
+        assert_same(dsm.info, ref)
+        limited += ref["limiting_class"] == "obstacles"
+    assert limited >= 3, limited
