@@ -182,11 +182,12 @@ def test_humans_use_their_own_margins():
     expected = [(zeta_j - 0.1) / (zeta_j - c.delta) for c in (ob, hu)]
     np.testing.assert_allclose(value.repulsion, expected, rtol=1e-12)
     assert not value.held.any()
-    # A person within δ_h of the target: the target is not admissible and their pair is held.
+    # A person within δ_h of the target: their pair is held (the target stays admissible:
+    # they may walk off, and the governor does not land while the held pair repels).
     robot.distance = np.array([0.1, hu.delta / 2, 0.03])
     field = NavigationField(robot, None, CFG)
     value = field.evaluate(np.zeros(2), np.zeros(2))
-    assert not field.target_admissible
+    assert field.target_admissible
     np.testing.assert_allclose(value.held, [0.0, (hu.zeta - hu.delta / 2) / (hu.zeta - hu.delta)])
     np.testing.assert_array_equal(value.held, value.repulsion)
     robot.distance = np.array([0.1, 0.1, 0.03])

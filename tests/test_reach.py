@@ -245,8 +245,8 @@ def test_stalled_when_q_v_is_stuck_short_of_an_admissible_target():
 def test_a_target_beside_a_person_is_reached_exactly():
     """A person stands 12–20 cm from the hand's target (inside [humans] ζ = 0.3 m, beyond
     δ = 5 cm): the target is admissible and q_v lands on it bit for bit, the plant coming
-    to rest there, with every hard limit kept. A person within δ of the target makes it
-    inadmissible: q_v settles at least δ from them."""
+    to rest there, with every hard limit kept. A person within δ of the target holds their
+    margin: q_v settles at least δ from them and does not land."""
     q_r = Q_START.copy()
     q_r[0] += 0.4
     ee = ROBOT.frame_placement(q_r)[:3, 3]
@@ -279,7 +279,7 @@ def test_a_target_beside_a_person_is_reached_exactly():
     start = Q_START - np.array([0.4, 0, 0, 0, 0, 0, 0])  # the start pose itself is within δ here
     assert min_human_distance(ROBOT, start, scene) > 2 * CFG.humans.delta
     run = run_to_target(gov, Plant.panda(), start, q_r, duration=3.0, hold=0.3)
-    assert not gov.field.target_admissible and not gov.info["at_target"]
+    assert not gov.info["at_target"] and gov.info["rho_parts"]["repulsion"].any()
     assert min_human_distance(ROBOT, gov.q_v, scene) >= CFG.humans.delta - 1e-3
     assert_no_violation(run)
 

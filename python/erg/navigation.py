@@ -29,9 +29,11 @@ again whenever ``q_r`` or the scene's obstacle ids change):
   side), the class margin ζ_q on a side the target itself violates (closer than δ_q);
 - pairs: ``ζ_j = min(ζ_c, max(d_j(q_r), δ_c + ε) + β ‖∇d_j(q_v)‖ max(‖q_r − q_v‖ − η, 0))``,
   with ``β = navigation.margin_growth``; the class margin ζ_c for pairs the target violates
-  (``d_j(q_r) < δ_c``).  People's pairs are no exception: a person who stands by the target
-  when it is set lets the arm reach it; one who comes closer afterwards is repelled from
-  (the frozen margin is then above the pair's distance at ``q_r``).
+  (``d_j(q_r) < δ_c``; such a person's pair is *held*: the target stays admissible, as they
+  may walk off, but the governor does not land while it repels).  People's pairs are
+  otherwise no exception: a person who stands by the target when it is set lets the arm
+  reach it; one who comes closer afterwards is repelled from (the frozen margin is then
+  above the pair's distance at ``q_r``).
 
 So at the target every repulsion vanishes (``d_j(q_r) ≥ ζ_j``) and ``q_r`` is an equilibrium,
 while the barrier stays at δ (the amplitude is 1 at ``d_j = δ_c`` whatever ζ_j).  The growth
@@ -98,6 +100,7 @@ _TANGENT_FLOOR = 0.1
 # The pair classes, in the order of their codes in ``robot.near_pairs`` (0, 1, 2): the
 # core's definition.
 CLASS_NAMES = PAIR_CLASSES
+_HUMANS = PAIR_CLASSES.index("humans")
 # Unbounded influence margins: ``near_pairs`` then returns every pair, in its fixed order.
 _UNBOUNDED = np.full(3, np.inf)
 # Smallest width of a target-relative barrier (m for pairs, rad for joint sides): a target
@@ -268,7 +271,8 @@ class NavigationField:
 
     Attributes:
         target_admissible: whether the target (as of :meth:`set_target`) is at least δ from
-            every joint limit and every obstacle, person and self pair.
+            every joint limit and every obstacle and self pair (people aside: a person on
+            the target when it is set may walk off; their pair is held meanwhile).
     """
 
     def __init__(self, robot: Any, scene: Any = None, config: Config | None = None):
@@ -329,7 +333,9 @@ class NavigationField:
         if self._core is not None:  # first: margins it refuses are not recorded as taken
             self._core.set_margins(target, layout, self._pair_zeta, zeta_c, delta_c,
                                    self._pair_grows, self._pair_held, self._zeta_low, self._zeta_high)
-        self.target_admissible = bool(clear.all() and (low >= dq).all() and (high >= dq).all())
+        # People aside: one standing on the target when it is set may walk off; their pair
+        # is held meanwhile, and the governor does not land while it repels.
+        self.target_admissible = bool(clear[cls != _HUMANS].all() and (low >= dq).all() and (high >= dq).all())
         self._target, self._layout = target, layout
 
     # -- the field -----------------------------------------------------------------------
