@@ -844,29 +844,20 @@ mod tests {
     #[test]
     fn portable_and_avx2_builds_agree() {
         let model = Model::from_urdf_str(ARM, None, &[], None, &[]).unwrap();
-        let mut a = ClosedLoop::<8>::new(&model, &[30.0, 200.0, 5.0], &[3.0, 20.0, 0.5]).unwrap();
+        let mut portable = ClosedLoop::<8>::new(&model, &[30.0, 200.0, 5.0], &[3.0, 20.0, 0.5]).unwrap();
         if !crate::cpu::avx2_fma() {
             eprintln!("skipped: this CPU lacks AVX2/FMA, there is no AVX2 path to compare");
             return;
         }
-        let mut b = a.clone();
-        a.avx2 = false;
-        assert!(b.avx2, "the AVX2 build is the one compared with the portable one");
-        for c in [&mut a, &mut b] {
-            c.reset(&[0.2, 0.1, -0.4], &[0.5, -0.2, 1.0], &[1.0, -0.2, 0.3]);
-            for _ in 0..300 {
-                c.sample();
-                assert!(c.advance(1e-3));
-            }
-            c.sample();
-        }
-        let (qa, dqa, ga) = a.state();
-        let (qb, dqb, gb) = b.state();
+        let avx2 = portable.clone();
+        portable.avx2 = false;
+        assert!(avx2.avx2, "the AVX2 build is the one compared with the portable one");
+        let (a, b) = (run(portable), run(avx2));
         // The AVX2 build fuses each `a b + c` (one rounding instead of two): over 300 steps
         // the two drift apart by a few ulps (at most 1.9e-15 relative, measured).
-        for (x, y) in qa.iter().chain(dqa).chain(ga).zip(qb.iter().chain(dqb).chain(gb)) {
+        for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() <= 5e-15 * (1.0 + y.abs()), "{x} vs {y}");
         }
-        assert!(qa.iter().zip([0.2, 0.1, -0.4]).any(|(q, q0)| (q - q0).abs() > 0.05), "the arm moved");
+        assert!(a.iter().zip([0.2, 0.1, -0.4]).any(|(q, q0)| (q - q0).abs() > 0.05), "the arm moved");
     }
 }
