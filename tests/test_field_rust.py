@@ -1,8 +1,9 @@
 """The navigation field in the Rust core equals its numpy reference (``evaluate(...,
 reference=True)``) to 1e-12 on random states: in the benchmark scene, in free space, with a
-person near the arm (targets beside and inside them: the held part), with targets inside the influence margins (the
-target-relative margins), near joint limits, with and without circulation and margin growth,
-and where the active constraints leave no tangent space."""
+person near the arm (targets beside them, and inside them: the held part), with targets
+inside the influence margins (the target-relative margins), near joint limits, with and
+without circulation and margin growth, and where the active constraints leave no tangent
+space."""
 
 from __future__ import annotations
 

@@ -39,6 +39,15 @@ def _sphere_scene(center, radius):
     return scene
 
 
+def _turned_target():
+    """The start pose turned 0.4 rad about the base: the target, its hand position and
+    the horizontal direction out from the base through the hand."""
+    q_r = Q_START.copy()
+    q_r[0] += 0.4
+    ee = ROBOT.frame_placement(q_r)[:3, 3]
+    return q_r, ee, np.array([ee[0], ee[1], 0.0]) / np.hypot(ee[0], ee[1])
+
+
 def test_the_benchmark_start_pose_is_returned_to_exactly():
     """The §8 start pose is 89 mm from a sphere, inside its 0.15 m influence margin: with the
     class margins q_v stopped short of it; now it lands on it bit for bit, and the arm (no
@@ -60,11 +69,8 @@ def test_targets_a_centimetre_from_obstacles_are_reached_exactly():
     reached exactly from a start on the sphere's far side or beside it."""
     gov_targets = []
     for offset, clearance in (((0.0, 0.0, 0.0), 0.02), ((0.0, 0.0, 0.0), 0.03)):
-        q_r = Q_START.copy()
-        q_r[0] += 0.4
-        ee = ROBOT.frame_placement(q_r)[:3, 3]
+        q_r, ee, radial = _turned_target()
         # the sphere beside the hand, on the side away from the base
-        radial = np.array([ee[0], ee[1], 0.0]) / np.hypot(ee[0], ee[1])
         scene = erg.Scene()
         sid = scene.add_sphere(ee + radial * 0.3, 0.1)
         d = ROBOT.min_distance(q_r, scene)
@@ -247,10 +253,7 @@ def test_a_target_beside_a_person_is_reached_exactly():
     δ = 5 cm): the target is admissible and q_v lands on it bit for bit, the plant coming
     to rest there, with every hard limit kept. A person within δ of the target holds their
     margin: q_v settles at least δ from them and does not land."""
-    q_r = Q_START.copy()
-    q_r[0] += 0.4
-    ee = ROBOT.frame_placement(q_r)[:3, 3]
-    radial = np.array([ee[0], ee[1], 0.0]) / np.hypot(ee[0], ee[1])
+    q_r, ee, radial = _turned_target()
     base = erg.Human.from_benchmark().keypoints
     base = base - base.mean(axis=0)
 

@@ -340,8 +340,10 @@ class Governor:
         ``q_v ← q_v + dt · Δ · ρ``. The attraction's share of the step is
         capped so that ``q_v`` never passes ``q_r`` and, on the way in, so that it brakes at
         ``config.governor.deceleration``; within one step of an admissible target that no
-        held margin repels from (``navigation.target_relative`` off), ``q_v`` lands on it exactly. The whole step is shrunk
-        where it would spend more than the DSM's torque margin (``info["step_scale"]``).
+        held margin repels from (a person the target was set within δ_h of, or every pair
+        with ``navigation.target_relative`` off), ``q_v`` lands on it exactly. The whole
+        step is shrunk where it would spend more than the DSM's torque margin
+        (``info["step_scale"]``).
         A ``dt`` above ``config.governor.dt_max`` (a late tick) is clamped to it: the
         reference was held while the loop was late, and one long step would jump it
         further than the Δ of this tick allows (``info["dt_clamped"]``).

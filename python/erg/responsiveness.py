@@ -89,8 +89,8 @@ def straight_path_bound(robot, q0, q1, v_max: float = 1.7, omega_max: float = 2.
     h = 1.0 / samples
     u = slowness ** -2.0  # the speed limit, as ṡ²
     if ddq_max is not None:
-        step = 2.0 * h * float(np.min(np.asarray(ddq_max, dtype=float) / np.where(d != 0.0, np.abs(d), np.nan), initial=np.inf,
-                                      where=d != 0.0))
+        moving = d != 0.0  # some joint moves: checked above
+        step = 2.0 * h * float(np.min(np.asarray(ddq_max, dtype=float)[moving] / np.abs(d[moving])))
         u[0] = u[-1] = 0.0
         for k in range(samples):
             u[k + 1] = min(u[k + 1], u[k] + step)
